@@ -70,3 +70,13 @@ def bug_job(session_path: Path, output_dir: Path, **kwargs) -> Path:
             (tmp / "summary.json").write_text("{}")
             raise OSError("disk full")
     return summary_job(session_path, output_dir, **kwargs)
+
+
+def dask_worker_settings() -> dict:
+    """In a Dask worker: what `vag.batch.executors.dask_client` set up for it."""
+    import dask
+    from distributed import get_worker
+
+    return {"profile_enabled": dask.config.get("distributed.worker.profile.enabled"),
+            "profiling": "profile" in get_worker().periodic_callbacks,
+            "pipeline_loaded": "vag.pipeline.process" in __import__("sys").modules}

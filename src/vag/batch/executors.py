@@ -14,7 +14,6 @@ import os
 from concurrent.futures import Executor, ProcessPoolExecutor
 from typing import Any
 
-from vag.batch.jobs import init_worker, one_line
 from vag.errors import VagError
 
 log = logging.getLogger("vag")
@@ -41,6 +40,8 @@ class Workers:
         self.n_workers = jobs
 
     def open(self) -> Executor:
+        from vag.batch.jobs import init_worker
+
         if self.kind == "process":
             self.pool = ProcessPoolExecutor(
                 max_workers=self.jobs, mp_context=mp_context(report=self.report),
@@ -53,7 +54,8 @@ class Workers:
         self._log_level = dask_log.level
         if log.getEffectiveLevel() > logging.DEBUG:
             dask_log.setLevel(logging.ERROR)
-        self.client, self.cluster = dask_client(self.scheduler, self.dask_workers or self.jobs)
+        self.client, self.cluster = dask_client(self.scheduler, self.dask_workers or self.jobs,
+                                                report=self.report)
         # Twice the threads: the next session is already on a worker when one ends.
         self.n_workers = max(1, sum(self.client.nthreads().values()))
         self.capacity = 2 * self.n_workers
@@ -81,25 +83,43 @@ class Workers:
 _PRELOAD = ("vag.batch.jobs", "vag.pipeline.process", "vag.pipeline.outputs")
 #: Also preloaded when the sessions' reports are written (matplotlib).
 _PRELOAD_REPORT = ("vag.report",)
+#: Also preloaded for the workers of a local Dask cluster.
+_PRELOAD_DASK = ("distributed",)
+
+
+def start_fork_server(*, dask: bool = False, report: bool = True) -> bool:
+    """Start the server that the batch's worker processes are forked from; False if none.
+
+    The server imports the pipeline (and the report's matplotlib, and for a local Dask
+    cluster, distributed) once, and every worker is forked from it with those loaded.
+    It is a clean process of its own, so no thread or open file of the caller (such as
+    the progress display) is copied into a worker. Its imports take 1.5-2 s, the
+    longest step before the first session can start; ``vag batch`` therefore starts it
+    first thing, and the caller's own imports, config and discovery of the sessions
+    run meanwhile. Later calls do nothing (one server per process: the first call's
+    modules are the ones preloaded). Where there is no fork server (Windows), workers
+    are spawned and this returns False.
+    """
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return False
+    from multiprocessing import forkserver
+
+    modules = list(_PRELOAD_DASK if dask else ()) + list(_PRELOAD)
+    if report:
+        modules += _PRELOAD_REPORT
+    multiprocessing.get_context("forkserver").set_forkserver_preload(modules)
+    forkserver.ensure_running()
+    return True
 
 
 def mp_context(*, report: bool = True) -> multiprocessing.context.BaseContext:
-    """Worker processes forked from a clean fork server that has the pipeline imported.
+    """The process pool's context: workers forked from the fork server (`start_fork_server`).
 
-    A fresh server process, not this one, is forked (so no thread or open file of the
-    caller, such as the progress display, is copied), and the scientific stack is imported
-    once per run instead of once per worker. The server starts at once, so its imports
-    overlap the caller's discovery of the sessions. Where there is no fork server
-    (Windows), workers are spawned.
+    Where there is no fork server (Windows), workers are spawned.
     """
-    if "forkserver" not in multiprocessing.get_all_start_methods():
+    if not start_fork_server(report=report):
         return multiprocessing.get_context("spawn")
-    from multiprocessing import forkserver
-
-    ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload(list(_PRELOAD + (_PRELOAD_REPORT if report else ())))
-    forkserver.ensure_running()
-    return ctx
+    return multiprocessing.get_context("forkserver")
 
 
 def _import_distributed() -> Any:
@@ -111,10 +131,14 @@ def _import_distributed() -> Any:
     return distributed
 
 
-def dask_client(scheduler: str | None, n_workers: int) -> tuple[Any, Any]:
+def dask_client(scheduler: str | None, n_workers: int, *,
+                report: bool = True) -> tuple[Any, Any]:
+    """A client of the cluster at `scheduler`, or of a new local cluster of `n_workers`."""
     distributed = _import_distributed()
     Client, LocalCluster = distributed.Client, distributed.LocalCluster
     if scheduler:
+        from vag.batch.jobs import one_line
+
         try:
             return Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT_S}s"), None
         except (OSError, TimeoutError, ValueError) as exc:
@@ -123,16 +147,26 @@ def dask_client(scheduler: str | None, n_workers: int) -> tuple[Any, Any]:
     import dask
 
     # Dask spawns its worker processes by default, and each then imports the scientific
-    # stack and the pipeline. Forked from a fork server that has them imported, they start
-    # at once (as the process pool's workers do); distributed picks the context by config.
-    method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
-    with dask.config.set({"distributed.worker.multiprocessing-method": method}):
-        if method == "forkserver":
-            ctx = distributed.utils.get_mp_context()  # sets distributed's own preload list
-            ctx.set_forkserver_preload(["distributed", "numpy", "pandas", *_PRELOAD,
-                                        *_PRELOAD_REPORT])
-        cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+    # stack and the pipeline. Forked from the fork server that has them imported, they
+    # start at once, as the process pool's do. The server must be running before the
+    # cluster starts: a Nanny sets Dask's pre-spawn environment (MALLOC_TRIM_THRESHOLD_
+    # among it, which made every session 10-25 % slower here) in this process just
+    # before it starts a worker, and a server started then would pass it on.
+    settings: dict[str, Any] = {
+        # The statistical profiler samples every thread's stack each 10 ms for the
+        # dashboard, which a local cluster here does not serve; it cost ~10 % per session.
+        "distributed.worker.profile.enabled": False,
+        "distributed.worker.multiprocessing-method":
+            "forkserver" if start_fork_server(dask=True, report=report) else "spawn",
+    }
+    environ = dict(os.environ)
+    try:
+        with dask.config.set(settings):
+            cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.ERROR)
+    finally:  # the Nanny's pre-spawn settings are for its workers, not for the caller
+        os.environ.clear()
+        os.environ.update(environ)
     return Client(cluster), cluster
 
 

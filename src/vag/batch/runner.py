@@ -24,7 +24,7 @@ from functools import partial
 from pathlib import Path
 
 from vag.batch.discover import SessionTask, find_sessions, read_summary
-from vag.batch.executors import Workers, default_jobs, mp_context
+from vag.batch.executors import Workers, default_jobs, start_fork_server
 from vag.batch.jobs import FileOutcome, Job, one_line, probe_pipeline, process_file, run_task
 from vag.batch.table import cohort_row, cohort_table, write_cohort_table, write_failures
 from vag.config import Config
@@ -156,8 +156,9 @@ def run_batch(
     if scheduler and executor != "dask":
         raise ParameterError("a scheduler address needs executor='dask'")
     start = time.perf_counter()
-    if executor == "process":
-        mp_context(report=report)  # the fork server imports while we look for sessions
+    if executor == "process" or not scheduler:
+        # Its imports run while we look for sessions (vag batch starts it even earlier).
+        start_fork_server(dask=executor == "dask", report=report)
     out_dir = Path(out_dir).resolve()
     tasks = find_sessions(folder, out_dir)
     notify = progress or (lambda event: None)

@@ -109,11 +109,15 @@ def batch(
     unless --force. A failing session never stops the others: it is listed with its
     error in failures.csv, and the exit code is 1 when any session failed.
     """
-    from vag.batch import run_batch
-
     if dask_workers is not None and scheduler:
         err("give --dask-workers or --scheduler, not both")
         raise typer.Exit(2)  # a usage error
+    from vag.batch.executors import start_fork_server
+
+    if not scheduler:  # first: its imports overlap ours, the config's and the discovery's
+        start_fork_server(dask=dask_workers is not None, report=not no_report)
+    from vag.batch import run_batch
+
     cfg = get_config(config, set_)
     executor = "dask" if (dask_workers is not None or scheduler) else "process"
     display = _Display(quiet=quiet)
