@@ -15,7 +15,20 @@ from pathlib import Path
 
 
 def _umask() -> int:
-    mask = os.umask(0)
+    """The process's umask, read without changing it where the system allows.
+
+    ``os.umask`` can only be read by setting it; between the two calls another thread
+    (a Dask worker runs sessions in threads) would create files with mode 0666. Linux
+    shows it in /proc/self/status.
+    """
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o077)  # elsewhere: set and restore, briefly the strictest mask
     os.umask(mask)
     return mask
 

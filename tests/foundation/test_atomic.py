@@ -7,6 +7,7 @@ import stat
 
 import pytest
 
+from vag import _atomic
 from vag._atomic import atomic_dir, atomic_path, write_text
 
 
@@ -20,16 +21,20 @@ def test_write_text_replaces_only_on_success(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["a.txt"]
 
 
-def test_outputs_get_umask_permissions(tmp_path):
-    old = os.umask(0o022)
+@pytest.mark.parametrize(("mask", "file_mode", "dir_mode"),
+                         [(0o022, 0o644, 0o755), (0o027, 0o640, 0o750)])
+def test_outputs_get_umask_permissions(tmp_path, mask, file_mode, dir_mode):
+    old = os.umask(mask)
     try:
         write_text(tmp_path / "r.txt", "x")
         with atomic_dir(tmp_path / "d") as d:
             (d / "f").write_text("y")
+        assert _atomic._umask() == mask
+        assert os.umask(mask) == mask  # reading it left it as it was
     finally:
         os.umask(old)
-    assert stat.S_IMODE((tmp_path / "r.txt").stat().st_mode) == 0o644
-    assert stat.S_IMODE((tmp_path / "d").stat().st_mode) == 0o755
+    assert stat.S_IMODE((tmp_path / "r.txt").stat().st_mode) == file_mode
+    assert stat.S_IMODE((tmp_path / "d").stat().st_mode) == dir_mode
 
 
 def test_atomic_dir_swaps_whole_folder(tmp_path):
