@@ -256,6 +256,11 @@ class CohortSection(_Section):
         return self
 
 
+#: Sections that no session's processing reads: the simulator's and the cohort
+#: statistics' (`Config.processing_sha256` leaves them out).
+SESSION_INDEPENDENT_SECTIONS = ("simulate", "cohort")
+
+
 class Config(_Section):
     """The effective configuration: one attribute per section."""
 
@@ -280,6 +285,19 @@ class Config(_Section):
     def sha256(self) -> str:
         """Hash of the canonical JSON of the effective configuration."""
         return config_sha256(self.to_dict())
+
+    @property
+    def processing_sha256(self) -> str:
+        """Hash of the sections that a session's outputs depend on.
+
+        All but `SESSION_INDEPENDENT_SECTIONS` ([simulate], [cohort]): `vag batch`
+        compares it to decide whether a session's old outputs can be reused, so that
+        changing the cohort's age bins does not make it process every session again.
+        """
+        data = self.to_dict()
+        for name in SESSION_INDEPENDENT_SECTIONS:
+            data.pop(name)
+        return config_sha256(data)
 
     def replace(self, section: str, **values: Any) -> Config:
         """A copy with some keys of one section changed (validated)."""

@@ -71,7 +71,8 @@ def test_run_batch_writes_outputs_and_cohort_table(small_folder, tmp_path, confi
     assert list(table["crepitus"]) == [False, True, False, False]
     assert table["age_years"].isna().tolist() == [False, False, False, True]
     assert list(table["n_warnings"]) == [2] * 4 and table["warnings"][0] == "one | two"
-    assert not {"config", "methods", "created_utc", "input"} & set(table.columns)
+    assert not {"config", "methods", "created_utc", "input", "processing_sha256"} & \
+        set(table.columns)
     parquet = pd.read_parquet(out / "cohort.parquet")
     assert list(parquet.columns) == list(table.columns)
     assert parquet["crepitus"].tolist() == table["crepitus"].tolist()
@@ -103,6 +104,11 @@ def test_second_run_skips_up_to_date_sessions(small_folder, tmp_path, config):
     forced = run_batch(small_folder, out, config=config, jobs=1, job=jobs.summary_job,
                        force=True)
     assert forced.n_done == 4 and len(_ran(first, _tokens(out))) == 4
+
+    # The cohort's or the simulator's settings do not shape a session's outputs.
+    regrouped = config.replace("cohort", age_bins=[18, 50, 100])
+    assert run_batch(small_folder, out, config=regrouped, jobs=1,
+                     job=jobs.summary_job).n_skipped == 4
 
     changed = config.replace("count", crepitus_min_cycles=7)
     redo = run_batch(small_folder, out, config=changed, jobs=1, job=jobs.summary_job)
@@ -137,10 +143,14 @@ def test_incomplete_or_foreign_outputs_are_not_reused(small_folder, tmp_path, co
     data["input_sha256"] = "0" * 64
     summary.write_text(json.dumps(data))
     (out / "a" / "S02" / "summary.json").write_text("{not json")
+    old = out / "b" / "c" / "S03" / "summary.json"  # written before processing_sha256
+    data = json.loads(old.read_text())
+    del data["processing_sha256"]
+    old.write_text(json.dumps(data))
     result = run_batch(small_folder, out, config=config, jobs=2, job=jobs.summary_job)
     assert sorted(o.relpath for o in result.outcomes if o.status == "done") == \
-        ["S04.hdf5", "a/S01.h5", "a/S02.h5"]
-    assert result.n_skipped == 1
+        ["S04.hdf5", "a/S01.h5", "a/S02.h5", "b/c/S03.h5"]
+    assert result.n_skipped == 0
 
 
 def test_failures_never_stop_the_batch(small_folder, tmp_path, config):

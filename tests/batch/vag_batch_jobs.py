@@ -37,7 +37,8 @@ def summary_job(session_path: Path, output_dir: Path, *, config, pipeline, repor
         "mic_unit": "V", "n_upward_motions": 3, "n_upward_with_crepitus": 3 * crepitus,
         "crepitus": crepitus, "n_events": int(mic.size), "estimated_bifurcation_deg_s": None,
         "warnings": ["one", "two"], "methods": {"detect": {"method": "x"}},
-        "config": applied.to_dict(), "config_sha256": applied.sha256, "pipeline": name,
+        "config": applied.to_dict(), "config_sha256": applied.sha256,
+        "processing_sha256": applied.processing_sha256, "pipeline": name,
         "input": str(session_path), "input_sha256": file_sha256(session_path),
         "vag_version": "test", "created_utc": "2026-01-01T00:00:00Z", "mic_rms": float(
             np.sqrt(np.mean(mic**2))),

@@ -28,7 +28,7 @@ SUMMARY_KEYS = (
     "estimated_bifurcation_deg_s", "estimated_bifurcation_ci_low_deg_s",
     "estimated_bifurcation_ci_high_deg_s", "bifurcation_method", "implied_parameter",
     "implied_parameter_value", "pipeline", "methods", "warnings", "vag_version", "config",
-    "config_sha256", "input", "input_sha256", "created_utc")
+    "config_sha256", "processing_sha256", "input", "input_sha256", "created_utc")
 
 
 @pytest.fixture(scope="module")

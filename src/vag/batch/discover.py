@@ -88,7 +88,8 @@ def effective_config(config: Config, pipeline: str | os.PathLike[str]) -> tuple[
     """The config a pipeline definition runs with, and the definition's name.
 
     `vag.pipeline.process_session` applies the definition's settings to the config
-    before it records ``config_sha256``; old outputs are compared with that hash.
+    before it records ``config_sha256`` and ``processing_sha256``; old outputs are
+    compared with the latter.
 
     Raises
     ------
@@ -111,15 +112,17 @@ def read_summary(output_dir: Path) -> dict | None:
 
 
 def is_up_to_date(
-    task: SessionTask, *, config_sha256: str, pipeline: str, report: bool
+    task: SessionTask, *, processing_sha256: str, pipeline: str, report: bool
 ) -> bool:
     """True when the task's outputs are complete and made from this input and config.
 
     Complete: every file of `OUTPUT_FILES` (and the report when asked for) is there
-    and summary.json parses. Same: its ``config_sha256`` (of the config the pipeline
-    definition applied, see `effective_config`) and ``pipeline`` name match and its
+    and summary.json parses. Same: its ``processing_sha256`` (of the config the pipeline
+    definition applied, see `effective_config`, without the sections no session reads:
+    `vag.config.Config.processing_sha256`) and ``pipeline`` name match and its
     ``input_sha256`` equals the session file's hash (computed only when the cheaper
-    checks pass).
+    checks pass). Outputs written before vag recorded ``processing_sha256`` are not
+    reused.
     """
     out = task.output_dir
     if not all((out / name).is_file() for name in OUTPUT_FILES):
@@ -127,7 +130,7 @@ def is_up_to_date(
     if report and not (out / REPORT_FILE).is_file():
         return False
     summary = read_summary(out)
-    if summary is None or summary.get("config_sha256") != config_sha256:
+    if summary is None or summary.get("processing_sha256") != processing_sha256:
         return False
     if summary.get("pipeline") != pipeline:
         return False

@@ -60,7 +60,7 @@ def process_file(
 
 
 def probe_pipeline(config: Config, pipeline: str | Path) -> tuple[str, str]:
-    """In a worker: the config hash and name the pipeline definition will record.
+    """In a worker: the processing hash and name the pipeline definition will record.
 
     Run once per batch before the sessions, so that the caller need not import the
     pipeline (the workers have it loaded) and a bad definition fails the batch at once.
@@ -68,7 +68,7 @@ def probe_pipeline(config: Config, pipeline: str | Path) -> tuple[str, str]:
     from vag.batch.discover import effective_config
 
     applied, name = effective_config(config, pipeline)
-    return applied.sha256, name
+    return applied.processing_sha256, name
 
 
 def one_line(exc: BaseException) -> str:
@@ -87,12 +87,12 @@ def run_task(
     pipeline: str | Path,
     report: bool,
     force: bool,
-    config_sha256: str,
+    processing_sha256: str,
     pipeline_name: str,
 ) -> FileOutcome:
     """Run one session in a worker; every error becomes a failed `FileOutcome`.
 
-    `config_sha256` and `pipeline_name` are those the outputs will record (see
+    `processing_sha256` and `pipeline_name` are those the outputs will record (see
     `vag.batch.discover.effective_config`); outputs with the same ones and the same
     input hash are reused unless `force`.
     """
@@ -100,7 +100,7 @@ def run_task(
     start = time.perf_counter()
     restore = _interruptible()
     try:
-        if not force and is_up_to_date(task, config_sha256=config_sha256,
+        if not force and is_up_to_date(task, processing_sha256=processing_sha256,
                                        pipeline=pipeline_name, report=report):
             return FileOutcome(task.path, task.relpath, task.output_dir, "skipped",
                                seconds=time.perf_counter() - start)

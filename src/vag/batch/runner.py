@@ -168,13 +168,14 @@ def run_batch(
     try:
         # The definition is loaded in a worker: it has the pipeline imported already.
         probe = workers.open().submit(probe_pipeline, config, pipeline)
-        config_sha256, pipeline_name = probe.result()
+        processing_sha256, pipeline_name = probe.result()
         check_writable(out_dir)  # a read-only folder fails at once, not once per session
     except BaseException:
         workers.close(cancel=True)
         raise
     runner = partial(run_task, job=job, config=config, pipeline=pipeline, report=report,
-                     force=force, config_sha256=config_sha256, pipeline_name=pipeline_name)
+                     force=force, processing_sha256=processing_sha256,
+                     pipeline_name=pipeline_name)
     # A session in flight when its pool broke may have finished its outputs just before:
     # the retry processes it again (force) so it counts as done, not as "up to date".
     retry = partial(runner, force=True)

@@ -33,8 +33,8 @@ COHORT_COLUMNS = (
     "implied_parameter_value", "pipeline", "n_warnings", "warnings",
     "vag_version", "config_sha256", "input_sha256",
 )
-#: Summary fields not copied: nested or time- and machine-dependent.
-_LEFT_OUT = {"config", "methods", "created_utc", "input"}
+#: Summary fields not copied: nested, time- and machine-dependent, or only for resuming.
+_LEFT_OUT = {"config", "methods", "created_utc", "input", "processing_sha256"}
 _BOOL_COLUMNS = ("crepitus", "has_goniometer")
 FAILURE_COLUMNS = ("file", "error")
 
