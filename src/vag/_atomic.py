@@ -2,16 +2,87 @@
 
 A reader never sees a half-written file under the final name, and an interrupted
 write leaves the previous output (if any) untouched.
+
+Temporary names are hidden and say which process made them:
+``.NAME.HOST~PID.RANDOM.tmp`` (``.old`` for the previous version of a folder being
+replaced). A process killed outright (SIGKILL, power cut, the OOM killer) cannot remove
+its own; the next write of the same target does (`remove_stale_temporaries`).
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import re
 import shutil
+import socket
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+
+#: The part of a temporary name after ``.NAME.``: its owner and kind.
+_OWNED = re.compile(r"(?P<host>[A-Za-z0-9-]+)~(?P<pid>[0-9]+)\.[^.]+\.(?P<kind>tmp|old)"
+                    r"(?:\.[A-Za-z0-9]+)?")
+
+
+def _host() -> str:
+    return re.sub(r"[^A-Za-z0-9-]", "-", socket.gethostname()) or "host"
+
+
+def _prefix(path: Path) -> str:
+    return f".{path.name}.{_host()}~{os.getpid()}."
+
+
+def _alive(pid: int) -> bool:
+    """Whether process `pid` of this machine is running (a zombie is not)."""
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # another user's process, or one we may not signal: alive
+        return True
+    try:  # killed, but not yet reaped by its parent (or never, by a container's init)
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            return fh.read().rpartition(b")")[2].split()[0] not in (b"Z", b"X")
+    except (OSError, IndexError):
+        return True
+
+
+def remove_stale_temporaries(path: str | os.PathLike[str]) -> list[Path]:
+    """Remove what dead processes of this host left beside `path`; return what went.
+
+    Only temporaries of `path` itself (``.NAME.HOST~PID.*``) whose HOST is this machine
+    and whose PID is no longer running are touched: a live writer's (here or on another
+    machine sharing the folder) are left alone. A ``.old`` folder whose target is missing
+    (the writer was killed between the two renames of `atomic_dir`) is first put back,
+    so the last complete output is never lost.
+    """
+    path = Path(path)
+    prefix, host = f".{path.name}.", _host()
+    try:
+        entries = list(os.scandir(path.parent))
+    except OSError:
+        return []
+    removed = []
+    for entry in entries:
+        if not entry.name.startswith(prefix):
+            continue
+        match = _OWNED.fullmatch(entry.name[len(prefix):])
+        if match is None or match["host"] != host or _alive(int(match["pid"])):
+            continue
+        stale = Path(entry.path)
+        with contextlib.suppress(OSError):
+            if match["kind"] == "old" and not os.path.lexists(path) \
+                    and (stale / path.name).exists():
+                os.replace(stale / path.name, path)
+            if entry.is_dir(follow_symlinks=False):
+                shutil.rmtree(stale)
+            else:
+                stale.unlink()
+            removed.append(stale)
+    return removed
 
 
 def _umask() -> int:
@@ -39,14 +110,14 @@ def _tmp_name(path: Path, suffix: str = "") -> Path:
     ``mkstemp`` creates files readable by the owner only; outputs are meant to be shared
     (reports for a lab), so the usual umask-based mode is restored.
     """
-    fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{suffix}", dir=path.parent)
+    fd, name = tempfile.mkstemp(prefix=_prefix(path), suffix=f".tmp{suffix}", dir=path.parent)
     os.fchmod(fd, 0o666 & ~_umask())
     os.close(fd)
     return Path(name)
 
 
 def _tmp_dir(path: Path, suffix: str) -> Path:
-    name = tempfile.mkdtemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
+    name = tempfile.mkdtemp(prefix=_prefix(path), suffix=suffix, dir=path.parent)
     os.chmod(name, 0o777 & ~_umask())
     return Path(name)
 
@@ -59,6 +130,7 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(path)
     tmp = _tmp_name(path)
     try:
         yield tmp
@@ -90,6 +162,7 @@ def atomic_dir(path: str | os.PathLike[str]) -> Iterator[Path]:
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(path)
     tmp = _tmp_dir(path, ".tmp")
     try:
         yield tmp

@@ -100,6 +100,8 @@ def rerun_finishes(folder: Path, out: Path, *, done: int, skipped: int,
     assert (result["n_done"], result["n_skipped"], result["n_failed"]) == (done, skipped, 0)
     assert check_outputs(out, folder, report=report) == {p.stem for p in folder.glob("*.h5")}
     assert (out / "cohort.csv").read_text().count("\n") == len(NAMES) + 1
+    # What a killed process left behind went with the rerun's writes of the same targets.
+    assert sorted(p.name for p in out.rglob(".*")) == []
 
 
 def test_worker_killed_mid_write_then_rerun(pristine, tmp_path):

@@ -16,7 +16,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from vag._atomic import _tmp_name
+from vag._atomic import _tmp_name, remove_stale_temporaries
 from vag.errors import ParameterError, VagError
 from vag.io.session import (
     FORMAT_NAME,
@@ -86,6 +86,7 @@ class SessionWriter:
             raise ParameterError(f"calibration: {problem}")
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        remove_stale_temporaries(self.path)
         self._tmp = _tmp_name(self.path, ".h5")
         self._file = h5py.File(self._tmp, "w")
         self._level = compression_level
