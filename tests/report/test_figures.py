@@ -164,6 +164,9 @@ def test_velocity_figure_lines_and_points():
     assert "data's estimate, 95 % CI" in labels
     assert ax.get_xlim()[1] == pytest.approx(1.12 * 13.35)
     assert_paper_ready(fig)
+    fig = plot_velocity(_motions([4.0, 12.0], [400, 0]), estimate_deg_s=9.1,
+                        estimate_ci_deg_s=(8.2, 10.0), confidence_level=0.9, **LINES)
+    assert "data's estimate, 90 % CI" in [t.get_text() for t in fig.legends[0].get_texts()]
 
 
 def test_velocity_figure_without_estimate_or_motions():
@@ -183,7 +186,11 @@ def test_prevalence_figure_prints_counts_in_boxes():
     heights = [p.get_height() for p in ax.patches]
     assert heights[:3] == pytest.approx([80.0, 25.0, 0.0])
     assert ax.get_ylabel() == "subjects (%)" and ax.get_xlabel() == "age group (years)"
+    assert "Wilson 95 % interval" in [t.get_text() for t in fig.legends[0].get_texts()]
     assert_paper_ready(fig)
+    fig = plot_prevalence(["20-29"], [5], [4], wilson_low=[0.45], wilson_high=[0.93],
+                          confidence_level=0.9)
+    assert "Wilson 90 % interval" in [t.get_text() for t in fig.legends[0].get_texts()]
 
 
 def test_prevalence_figure_all_empty_groups():

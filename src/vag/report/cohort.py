@@ -71,7 +71,8 @@ def write_cohort_report(cohort_dir: str | Path, *, table: pd.DataFrame, stats: A
                           groups["n_subjects"].astype(int).tolist(),
                           groups["n_crepitus"].astype(int).tolist(),
                           wilson_low=groups["wilson_low"].astype(float).tolist(),
-                          wilson_high=groups["wilson_high"].astype(float).tolist())
+                          wilson_high=groups["wilson_high"].astype(float).tolist(),
+                          confidence_level=float(getattr(stats, "confidence_level", 0.95)))
     level = 100 * float(getattr(stats, "confidence_level", 0.95))
     figure = render_figure(
         fig, key="fig7_prevalence", number="7", title="Crepitus prevalence by age group",

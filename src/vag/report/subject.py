@@ -230,7 +230,8 @@ def _figures(outputs: ProcessOutputs, config: Config, lines: ModelLines,
             damping_ratio=lines.damping_ratio, sliding_radius_mm=lines.sliding_radius_mm,
             crepitus_min_cycles=config.count.crepitus_min_cycles,
             crepitus_skip_s=config.count.crepitus_skip_s,
-            estimate_deg_s=estimate, estimate_ci_deg_s=ci)
+            estimate_deg_s=estimate, estimate_ci_deg_s=ci,
+            confidence_level=config.compare.confidence_level)
         figures.append(render_figure(
             fig, key="fig3_velocity", number="3",
             title="Stick-slip cycles against angular velocity",

@@ -22,13 +22,14 @@ def plot_prevalence(
     *,
     wilson_low: Sequence[float],
     wilson_high: Sequence[float],
+    confidence_level: float = 0.95,
 ) -> Figure:
     """Stacked bars of subjects with and without crepitus per age group.
 
     Each bar spans 100 % of its group's subjects: the lower box those with crepitus (its
     height is the prevalence), the upper box those without; the number of subjects is
-    printed in each box, and the Wilson 95 % interval of the prevalence is an error bar
-    at the top of the lower box.
+    printed in each box, and the Wilson interval of the prevalence is an error bar at
+    the top of the lower box.
 
     Parameters
     ----------
@@ -38,6 +39,8 @@ def plot_prevalence(
         Subjects in each group, and those with crepitus.
     wilson_low, wilson_high : sequence of float [shape=(n_groups,)]
         Wilson interval of the prevalence, as fractions in [0, 1] (NaN for empty groups).
+    confidence_level : float
+        The intervals' coverage, for the legend (``[cohort] confidence_level``).
 
     Returns
     -------
@@ -80,7 +83,7 @@ def plot_prevalence(
                    Patch(facecolor=COLORS["no_crepitus"], edgecolor="black",
                          label="no crepitus"),
                    Line2D([], [], color="black", marker="_", ms=8, ls="-",
-                          label="Wilson 95 % interval")]
+                          label=f"Wilson {100 * confidence_level:g} % interval")]
         fig.legend(handles=handles, loc="outside upper center", ncol=3)
     return fig
 

@@ -26,6 +26,7 @@ def plot_velocity(
     crepitus_skip_s: float | None = None,
     estimate_deg_s: float | None = None,
     estimate_ci_deg_s: tuple[float | None, float | None] = (None, None),
+    confidence_level: float = 0.95,
 ) -> Figure:
     """Stick-slip cycles of each upward motion against its mean angular velocity.
 
@@ -50,6 +51,8 @@ def plot_velocity(
         The data's bifurcation estimate, deg/s.
     estimate_ci_deg_s : (float or None, float or None)
         Its confidence interval, deg/s; shaded when both ends are given.
+    confidence_level : float
+        The interval's coverage, for the legend (``[compare] confidence_level``).
 
     Returns
     -------
@@ -66,7 +69,7 @@ def plot_velocity(
         if _finite(lo) and _finite(hi):
             ax.axvspan(lo, hi, color=COLORS["estimate"], alpha=0.18, lw=0, zorder=0)
             handles.append(Patch(color=COLORS["estimate"], alpha=0.35,
-                                 label="data's estimate, 95 % CI"))
+                                 label=f"data's estimate, {100 * confidence_level:g} % CI"))
         if _finite(estimate_deg_s):
             ax.axvline(estimate_deg_s, color=COLORS["estimate"], ls="-.", lw=1.8, zorder=2)
             handles.append(Line2D([], [], color=COLORS["estimate"], ls="-.", lw=1.8,
