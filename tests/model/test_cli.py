@@ -1,3 +1,4 @@
+import hashlib
 import json
 import math
 
@@ -135,6 +136,7 @@ def test_fit_shock_cli(tmp_path):
     assert data["natural_frequency_hz"] == pytest.approx(w0 / (2 * math.pi), rel=1e-4)
     assert data["damping_ratio"] == pytest.approx(xi, rel=1e-4)
     assert data["stiffness_n_per_m"] == pytest.approx(k, rel=1e-4)
+    assert data["input_sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
     res = run("model", "fit-shock", str(path), "--start", "0.04", "--end", "0.01")
     assert res.exit_code == 1 and "need start < end" in res.stderr
     res = run("model", "fit-shock", str(tmp_path / "missing.h5"), "--start", "0", "--end", "1")

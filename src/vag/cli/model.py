@@ -277,7 +277,10 @@ def fit_shock(
     cfg = get_config(config, set_)
     fit = fit_shock_session(session, start_s=start, end_s=end, mass_kg=cfg.model.mass_kg)
     if as_json:
-        print_json({**fit.to_dict(), "input": str(session), "window_s": [start, end],
+        from vag._hashing import file_sha256
+
+        print_json({**fit.to_dict(), "input": str(session),
+                    "input_sha256": file_sha256(session), "window_s": [start, end],
                     **_provenance(cfg)})
         return
     typer.echo(f"natural frequency {fit.natural_frequency_hz:.2f} Hz, damping ratio "
