@@ -142,3 +142,19 @@ def test_fit_shock_cli(tmp_path):
     res = run("model", "fit-shock", str(tmp_path / "missing.h5"), "--start", "0", "--end", "1")
     assert res.exit_code == 1
     assert res.stderr.strip() == f"vag: error: {tmp_path / 'missing.h5'}: no such file"
+
+
+def test_figure3_draws_every_run_even_past_the_palette():
+    from vag.config import load_config
+    from vag.model import ModelParams
+    from vag.model.figure import _RUN_COLOURS, plot_figure3
+    from vag.model.runs import run_velocity
+
+    params = ModelParams.from_config(load_config().model)
+    n = 4 * len(_RUN_COLOURS) + 1  # the old zip with a 4-fold palette dropped this one
+    runs = [run_velocity(params, (2 + v) * 1e-3, duration_s=0.01, rate_hz=20000.0)
+            for v in range(n)]
+    fig = plot_figure3(runs)
+    assert len(fig.axes) == 3 * n
+    colours = [fig.axes[3 * row].get_lines()[0].get_color() for row in range(n)]
+    assert colours == [_RUN_COLOURS[row % len(_RUN_COLOURS)] for row in range(n)]

@@ -45,7 +45,8 @@ def plot_figure3(runs: Sequence[Run], *, title: str | None = None) -> Figure:
         fig, axes = plt.subplots(len(runs), 3, figsize=(11.5, 3.1 * len(runs) + 0.4),
                                  squeeze=False, gridspec_kw={"width_ratios": [1.2, 1.2, 1]},
                                  layout="constrained")
-        for row, (run, colour) in enumerate(zip(runs, _RUN_COLOURS * 4, strict=False)):
+        for row, run in enumerate(runs):
+            colour = _RUN_COLOURS[row % len(_RUN_COLOURS)]
             ax_x, ax_v, ax_s = axes[row]
             t_ms = run.t_s * 1e3
             v_mm = run.velocity_m_s * 1e3
