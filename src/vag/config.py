@@ -414,6 +414,22 @@ def load_config(
         path = Path(path)
         data = _merge(data, _read_toml(path), source=str(path))
         config = _validate(data, source=str(path))
+    return _overridden(data, config, overrides)
+
+
+def with_overrides(config: Config, overrides: Sequence[str]) -> Config:
+    """`config` with ``section.key=value`` overrides applied in order, as `load_config` does.
+
+    Raises
+    ------
+    ConfigError
+        Naming the override (``--set section.key``), for an unknown section or key or a
+        value out of range.
+    """
+    return _overridden(config.to_dict(), config, overrides)
+
+
+def _overridden(data: dict[str, Any], config: Config, overrides: Sequence[str]) -> Config:
     for text in overrides:
         section, key, value = parse_override(text)
         data = _merge(data, {section: {key: value}}, source="--set")

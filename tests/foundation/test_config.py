@@ -8,7 +8,14 @@ from pathlib import Path
 
 import pytest
 
-from vag.config import Config, config_sha256, default_config_path, load_config, parse_override
+from vag.config import (
+    Config,
+    config_sha256,
+    default_config_path,
+    load_config,
+    parse_override,
+    with_overrides,
+)
 from vag.errors import ConfigError
 
 REPO = Path(__file__).resolve().parents[2]
@@ -132,3 +139,15 @@ def test_parse_override_reads_toml_values():
     assert parse_override("a.b = 0.5") == ("a", "b", 0.5)
     assert parse_override("a.b=word") == ("a", "b", "word")
     assert parse_override("a.b=[1, 2]") == ("a", "b", [1, 2])
+
+
+def test_with_overrides_is_load_configs_set_on_any_config():
+    sets = ["model.damping_ratio=0.2", "model.damping_ratio=0.34", "count.crepitus_min_cycles=7"]
+    base = load_config(overrides=["detect.threshold_sigma=6"])
+    assert with_overrides(base, sets) == load_config(overrides=["detect.threshold_sigma=6",
+                                                                *sets])
+    assert with_overrides(base, []) is base
+    with pytest.raises(ConfigError, match=r"^--set model.dampin_ratio: unknown key"):
+        with_overrides(base, ["model.dampin_ratio=0.3"])
+    with pytest.raises(ConfigError, match=r"--set model.damping_ratio.*greater than"):
+        with_overrides(base, ["model.damping_ratio=-1"])

@@ -12,8 +12,7 @@ import pandas as pd
 
 from vag import __version__
 from vag._atomic import write_bytes, write_text
-from vag.config import Config, load_config, parse_override
-from vag.errors import ConfigError
+from vag.config import Config, load_config, with_overrides
 from vag.report import captions
 from vag.report.figures import plot_burst, plot_session, plot_velocity
 from vag.report.html import (
@@ -107,7 +106,7 @@ def write_subject_report(out_dir: str | Path, *, config: Config | None = None,
         config, note = _recorded_config(outputs.summary)
         if note:
             notes.append(note)
-    config = apply_overrides(config, overrides)
+    config = with_overrides(config, overrides)
     lines = model_lines(config)
     figures = _figures(outputs, config, lines, notes)
     page = render("subject.html", **_context(outputs, config, lines, figures, notes))
@@ -138,27 +137,6 @@ def model_lines(config: Config) -> ModelLines:
         critical_high_damping_deg_s=critical_angular_velocity_deg_s(
             params.replace(damping_ratio=1.25 * xi)),
     )
-
-
-def apply_overrides(config: Config, overrides: Sequence[str]) -> Config:
-    """`config` with ``section.key=value`` overrides applied in order (each validated).
-
-    Raises
-    ------
-    ConfigError
-        Naming the override, for an unknown section or key or a value out of range.
-    """
-    for text in overrides:
-        section, key, value = parse_override(text)
-        if section not in Config.model_fields:
-            known = ", ".join(Config.model_fields)
-            raise ConfigError(f"unknown section [{section}] (known: {known})", path="--set")
-        try:
-            config = config.replace(section, **{key: value})
-        except ConfigError as exc:
-            raise ConfigError(str(exc).removeprefix("replace(): "),
-                              path=f"--set {section}.{key}") from None
-    return config
 
 
 def _recorded_config(summary: dict[str, Any]) -> tuple[Config, str | None]:
