@@ -24,8 +24,11 @@ import numpy as np
 import scipy.io
 
 from _timing import median_time
+from vag.config import load_config
 from vag.io.readers._mat5_check import check_mat5
 from vag.pipeline.integrity import ClipFinder, mic_gap_finder
+
+SETTINGS = load_config().integrity
 
 GAP_RATIO = 3.0
 MAT_RATIO = 1.5
@@ -37,7 +40,7 @@ def main(quick: bool = False) -> int:
     x = np.random.default_rng(0).normal(size=1 << 20).astype(np.float32).astype(np.float64)
 
     def integrity() -> None:
-        gaps, clips = mic_gap_finder(20000.0), ClipFinder()
+        gaps, clips = mic_gap_finder(20000.0, SETTINGS), ClipFinder(SETTINGS.clip_min_run)
         for _ in range(n_chunks):
             gaps.push(x)
             clips.push(x)

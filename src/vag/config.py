@@ -150,6 +150,17 @@ class FeaturesSection(_Section):
     welch_segment_s: float = Field(gt=0)
 
 
+class IntegritySection(_Section):
+    """Checks of the recording itself: gaps, a clipped mic, streams that disagree."""
+
+    mic_gap_min_s: float = Field(gt=0)
+    goniometer_gap_min_s: float = Field(gt=0)
+    span_tolerance_s: float = Field(ge=0)
+    drift_fraction: float = Field(ge=0, lt=1)
+    clip_fraction: float = Field(ge=0, le=1)
+    clip_min_run: int = Field(ge=2)
+
+
 class SimulateSection(_Section):
     """Synthetic sessions with ground truth (vag.simulate, docs/simulator.md)."""
 
@@ -273,6 +284,7 @@ class Config(_Section):
     count: CountSection
     compare: CompareSection
     features: FeaturesSection
+    integrity: IntegritySection
     simulate: SimulateSection
     report: ReportSection
     cohort: CohortSection

@@ -36,6 +36,7 @@ sessions = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(sessions)
 
 CONFIG = load_config()
+SETTINGS = CONFIG.integrity
 
 
 def _runs(x: np.ndarray, m: int) -> list[tuple[int, int, float]]:
@@ -63,13 +64,13 @@ def test_gap_finder_equals_reference_for_any_chunking(x, m, cuts):
 
 
 def test_gap_finder_empty_silent_constant_and_errors():
-    finder = mic_gap_finder(1000.0)
+    finder = mic_gap_finder(1000.0, SETTINGS)
     assert finder.result() == ()
-    finder = mic_gap_finder(1000.0, starting_time=2.0)
+    finder = mic_gap_finder(1000.0, SETTINGS, starting_time=2.0)
     finder.push(np.zeros(1000))  # silent: one gap over the whole stream
     (gap,) = finder.result()
     assert (gap.start_s, gap.end_s, gap.value) == (2.0, pytest.approx(2.999), 0.0)
-    finder = goniometer_gap_finder(100.0)
+    finder = goniometer_gap_finder(100.0, SETTINGS)
     finder.push(np.full(500, 1.5))  # constant but not zero: a still knee, no gap
     assert finder.result() == ()
     with pytest.raises(ParameterError, match="sampling_rate must be > 0 Hz, is 0"):
@@ -77,17 +78,46 @@ def test_gap_finder_empty_silent_constant_and_errors():
 
 
 def test_check_streams_rules():
-    ok = check_streams({"mic": (0.0, 60.0, 8000.0), "goniometer": (0.0, 60.0001, 1000.0)})
+    ok = check_streams({"mic": (0.0, 60.0, 8000.0), "goniometer": (0.0, 60.0001, 1000.0)},
+                         SETTINGS)
     assert ok.flags == () and ok.warnings == ()
-    drift = check_streams({"mic": (0.0, 60.0, 8000.0), "goniometer": (0.0, 60.3, 1000.0)})
+    drift = check_streams({"mic": (0.0, 60.0, 8000.0), "goniometer": (0.0, 60.3, 1000.0)},
+                         SETTINGS)
     assert drift.flags == ("clock_drift",)
     assert "mic lasts 60 s and the goniometer 60.3 s" in drift.warnings[0]
     assert "0.50% apart" in drift.warnings[0]
-    span = check_streams({"mic": (0.0, 60.0, 8000.0), "goniometer": (5.0, 55.0, 1000.0)})
+    span = check_streams({"mic": (0.0, 60.0, 8000.0), "goniometer": (5.0, 55.0, 1000.0)},
+                         SETTINGS)
     assert span.flags == ("span_mismatch",)
     assert "mic 0-60 s, goniometer 5-60 s" in span.warnings[0]
-    alone = check_streams({"mic": (0.0, 3.0, 2000.0)})
+    alone = check_streams({"mic": (0.0, 3.0, 2000.0)}, SETTINGS)
     assert alone.flags == () and alone.to_dict() == {"flags": [], "gaps": []}
+
+
+def test_integrity_thresholds_come_from_the_config():
+    streams = {"mic": (0.0, 60.0, 8000.0), "goniometer": (0.0, 60.3, 1000.0)}
+    loose = CONFIG.replace("integrity", drift_fraction=0.01, span_tolerance_s=1.0).integrity
+    assert check_streams(streams, loose).flags == ()
+    late = {"mic": (0.0, 60.0, 8000.0), "goniometer": (0.5, 59.5, 1000.0)}
+    assert check_streams(late, SETTINGS).flags == ("span_mismatch",)
+    assert check_streams(late, loose).flags == ()
+    clipped = check_streams({}, SETTINGS, mic_clipped_fraction=0.002)
+    assert clipped.flags == ("mic_clipped",) and "(> 0.10%)" in clipped.warnings[0]
+    assert check_streams({}, CONFIG.replace("integrity", clip_fraction=0.01).integrity,
+                         mic_clipped_fraction=0.002).flags == ()
+    finder = mic_gap_finder(1000.0, CONFIG.replace("integrity", mic_gap_min_s=0.5).integrity)
+    finder.push(np.r_[np.random.default_rng(0).normal(size=100), np.zeros(400)])
+    assert finder.result() == ()  # 0.4 s of zeros: a gap by default, not with 0.5 s
+    finder = mic_gap_finder(1000.0, SETTINGS)
+    finder.push(np.r_[np.random.default_rng(0).normal(size=100), np.zeros(400)])
+    assert len(finder.result()) == 1
+    x = np.r_[np.zeros(10), np.ones(4), np.zeros(10), -np.ones(4), np.zeros(2)]
+    three, five = ClipFinder(3), ClipFinder(5)
+    three.push(x)
+    five.push(x)
+    assert (three.fraction(), five.fraction()) == (pytest.approx(8 / 30), 0.0)
+    with pytest.raises(ParameterError, match="min_run must be >= 2"):
+        ClipFinder(1)
 
 
 @pytest.fixture(scope="module")
@@ -182,22 +212,22 @@ def test_goniometer_stops_early_and_starts_late(base, tmp_path):
 
 def test_clip_finder():
     x = np.sin(np.linspace(0, 60, 6000))
-    finder = ClipFinder()
+    finder = ClipFinder(3)
     finder.push(x)
     assert finder.fraction() == 0.0
     clipped = np.clip(2 * x, -1.5, 1.5)
-    finder = ClipFinder()
+    finder = ClipFinder(3)
     for piece in np.array_split(clipped, 7):
         finder.push(piece)
     held = np.mean(np.abs(clipped) == 1.5)
     assert finder.fraction() == pytest.approx(held, abs=14 * 3 / x.size)  # 2 ends per cut
     top = np.minimum(2 * x, 1.5)  # clipped at one rail only
-    finder = ClipFinder()
+    finder = ClipFinder(3)
     finder.push(top)
     assert finder.fraction() == pytest.approx(np.mean(top == 1.5))
-    finder = ClipFinder()
+    finder = ClipFinder(3)
     finder.push(np.zeros(100))  # silent: a gap, not clipping
-    assert finder.fraction() == 0.0 and ClipFinder().fraction() == 0.0
+    assert finder.fraction() == 0.0 and ClipFinder(3).fraction() == 0.0
 
 
 def test_clipped_mic_is_processed_with_a_warning(base, tmp_path):

@@ -2,23 +2,25 @@
 
 Two problems of long recordings that no other stage sees (docs/pipeline.md, "Integrity"):
 
+The thresholds are the ``[integrity]`` config section (`vag.config.IntegritySection`).
+
 - **Gaps**: an acquisition block that was dropped and filled in. In the microphone, any
-  run of identical samples lasting at least `MIC_GAP_MIN_S` (real microphone noise never
+  run of identical samples lasting at least ``mic_gap_min_s`` (real microphone noise never
   holds one value for 20 ms; zero-filled and held-value blocks both do); in the
-  goniometer, a run of exact zeros lasting at least `GONIOMETER_GAP_MIN_S` (a still knee
+  goniometer, a run of exact zeros lasting at least ``goniometer_gap_min_s`` (a still knee
   may legitimately hold one reading when its noise is below one ADC step, so only zeros,
   the usual fill, count there).
 - **Spans and clocks**: the two streams are meant to cover the same time. With
   ``start``, ``end`` = starting_time and starting_time + n_samples / rate of each stream:
 
-  * *clock drift*: both start together (|start_mic - start_gon| <= `SPAN_TOLERANCE_S`)
-    but their durations differ by more than `DRIFT_FRACTION` (0.1 %) of the longer one
+  * *clock drift*: both start together (|start_mic - start_gon| <= ``span_tolerance_s``)
+    but their durations differ by more than ``drift_fraction`` (0.1 %) of the longer one
     (and by more than one sample): the rates in the file do not describe the same clock
     (or one stream stopped early);
-  * *span mismatch*: otherwise, starts or ends differ by more than `SPAN_TOLERANCE_S`.
+  * *span mismatch*: otherwise, starts or ends differ by more than ``span_tolerance_s``.
 
-- **A clipped microphone**: more than `CLIP_FRACTION` of the samples held at the stream's
-  extreme values for `CLIP_MIN_RUN` or more consecutive samples (the ADC rails). Noise
+- **A clipped microphone**: more than ``clip_fraction`` of the samples held at the stream's
+  extreme values for ``clip_min_run`` or more consecutive samples (the ADC rails). Noise
   and bursts touch their extremes only at single peaks; in the 89 openvag recordings at
   most 0.06 % of the samples are in such runs. The recording is still processed.
 
@@ -33,22 +35,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vag.config import IntegritySection
 from vag.errors import ParameterError
 
-#: Shortest constant run in the microphone reported as a gap, s.
-MIC_GAP_MIN_S = 0.02
-#: ... and at least this many samples (a 2 kHz recording holds a value 40 samples long).
+#: A mic gap is also at least this many samples (a 2 kHz recording holds a value 40
+#: samples long).
 MIC_GAP_MIN_SAMPLES = 32
-#: Shortest run of exact zeros in the goniometer reported as a gap, s.
-GONIOMETER_GAP_MIN_S = 0.1
-#: Starts or ends of the two streams may differ by this much, s.
-SPAN_TOLERANCE_S = 0.1
-#: Durations of two streams that start together may differ by this fraction.
-DRIFT_FRACTION = 1e-3
-#: A mic is clipped when more than this fraction of its samples ...
-CLIP_FRACTION = 1e-3
-#: ... sit at its extreme values in runs of at least this many samples.
-CLIP_MIN_RUN = 3
 #: Gaps listed by time in one warning (the rest are counted).
 MAX_LISTED = 5
 #: Words of summary.json ``integrity.flags``.
@@ -152,13 +144,16 @@ class GapFinder:
 class ClipFinder:
     """Streaming count of the samples held at the stream's extremes (the rails).
 
-    Per piece, the samples in runs of at least `CLIP_MIN_RUN` at the piece's largest and
+    Per piece, the samples in runs of at least `min_run` at the piece's largest and
     smallest values are counted by value; at the end, those of the stream's own extremes
     are summed (a piece holding the stream's maximum has it as its own maximum). A run
     split by a piece boundary may be missed at its ends: pieces are a million samples.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, min_run: int) -> None:
+        if min_run < 2:
+            raise ParameterError(f"min_run must be >= 2, is {min_run}")
+        self._min_run = min_run
         self._counts: dict[float, int] = {}
         self._n = 0
 
@@ -171,11 +166,11 @@ class ClipFinder:
         for v in {float(x.max()), float(x.min())}:
             self._counts.setdefault(v, 0)  # every piece's extremes are candidates
             at = np.flatnonzero(x == v)  # few samples, unless the stream is clipped
-            if at.size < CLIP_MIN_RUN:
+            if at.size < self._min_run:
                 continue
             breaks = np.flatnonzero(np.diff(at) != 1)
             lengths = np.diff(np.concatenate(([0], breaks + 1, [at.size])))
-            held = int(lengths[lengths >= CLIP_MIN_RUN].sum())
+            held = int(lengths[lengths >= self._min_run].sum())
             self._counts[v] += held
 
     def fraction(self) -> float:
@@ -188,15 +183,17 @@ class ClipFinder:
         return (self._counts[lo] + self._counts[hi]) / self._n
 
 
-def mic_gap_finder(sampling_rate: float, *, starting_time: float = 0.0) -> GapFinder:
-    """The `GapFinder` for a microphone stream (constant runs >= `MIC_GAP_MIN_S`)."""
-    n = max(MIC_GAP_MIN_SAMPLES, round(MIC_GAP_MIN_S * sampling_rate))
+def mic_gap_finder(sampling_rate: float, settings: IntegritySection, *,
+                   starting_time: float = 0.0) -> GapFinder:
+    """The `GapFinder` for a microphone stream (constant runs >= ``mic_gap_min_s``)."""
+    n = max(MIC_GAP_MIN_SAMPLES, round(settings.mic_gap_min_s * sampling_rate))
     return GapFinder(sampling_rate, min_samples=n, starting_time=starting_time, stream="mic")
 
 
-def goniometer_gap_finder(sampling_rate: float, *, starting_time: float = 0.0) -> GapFinder:
-    """The `GapFinder` for a goniometer stream (zero runs >= `GONIOMETER_GAP_MIN_S`)."""
-    n = max(2, round(GONIOMETER_GAP_MIN_S * sampling_rate))
+def goniometer_gap_finder(sampling_rate: float, settings: IntegritySection, *,
+                          starting_time: float = 0.0) -> GapFinder:
+    """The `GapFinder` for a goniometer stream (zero runs >= ``goniometer_gap_min_s``)."""
+    n = max(2, round(settings.goniometer_gap_min_s * sampling_rate))
     return GapFinder(sampling_rate, min_samples=n, starting_time=starting_time,
                      zeros_only=True, stream="goniometer")
 
@@ -234,7 +231,7 @@ def _gap_warning(stream: str, gaps: list[Gap], what: str) -> str:
             f"{total:.3f} s in all")
 
 
-def check_streams(spans: dict[str, tuple[float, float, float]],
+def check_streams(spans: dict[str, tuple[float, float, float]], settings: IntegritySection,
                   gaps: tuple[Gap, ...] = (), *,
                   mic_clipped_fraction: float = 0.0) -> IntegrityReport:
     """Compare the streams' spans and report the gaps.
@@ -244,6 +241,8 @@ def check_streams(spans: dict[str, tuple[float, float, float]],
     spans : dict of str to (float, float, float)
         Per stream name (``"mic"``, ``"goniometer"``): (starting time s, duration s, rate
         Hz). A single stream has nothing to be compared with.
+    settings : IntegritySection
+        The thresholds (``[integrity]``).
     gaps : tuple of Gap
         From the streams' `GapFinder`\\ s.
     mic_clipped_fraction : float
@@ -255,36 +254,38 @@ def check_streams(spans: dict[str, tuple[float, float, float]],
     """
     flags: list[str] = []
     warnings: list[str] = []
-    for stream, what in (("mic", f"constant for >= {MIC_GAP_MIN_S:g} s"),
-                         ("goniometer", f"exact zeros for >= {GONIOMETER_GAP_MIN_S:g} s")):
+    tolerance = settings.span_tolerance_s
+    for stream, what in (("mic", f"constant for >= {settings.mic_gap_min_s:g} s"),
+                         ("goniometer",
+                          f"exact zeros for >= {settings.goniometer_gap_min_s:g} s")):
         found = [g for g in gaps if g.stream == stream]
         if found:
             flags.append(f"{stream}_gap")
             warnings.append(_gap_warning(stream, found, what))
-    if mic_clipped_fraction > CLIP_FRACTION:
+    if mic_clipped_fraction > settings.clip_fraction:
         flags.append("mic_clipped")
         warnings.append(
             f"mic clipped: {mic_clipped_fraction:.2%} of the samples are held at the extreme "
-            f"values (> {CLIP_FRACTION:.2%}); the clipped slips' amplitudes are cut and "
-            "events in them may be missed (lower the gain)")
+            f"values (> {settings.clip_fraction:.2%}); the clipped slips' amplitudes are "
+            "cut and events in them may be missed (lower the gain)")
     if "mic" in spans and "goniometer" in spans:
         (s_m, d_m, r_m), (s_g, d_g, r_g) = spans["mic"], spans["goniometer"]
         e_m, e_g = s_m + d_m, s_g + d_g
         one_sample = 1.0 / min(r_m, r_g)
         longer = max(d_m, d_g)
-        if abs(s_m - s_g) <= SPAN_TOLERANCE_S and abs(d_m - d_g) > max(
-                DRIFT_FRACTION * longer, one_sample):
+        if abs(s_m - s_g) <= tolerance and abs(d_m - d_g) > max(
+                settings.drift_fraction * longer, one_sample):
             flags.append("clock_drift")
             warnings.append(
                 f"the mic lasts {d_m:.6g} s and the goniometer {d_g:.6g} s though both start "
                 f"at {s_m:.6g} s ({abs(d_m - d_g) / longer:.2%} apart): clock drift between "
                 f"the streams (the rates {r_m:g} Hz and {r_g:g} Hz in the file are "
                 "inconsistent) or one stream stopped early")
-        elif abs(s_m - s_g) > SPAN_TOLERANCE_S or abs(e_m - e_g) > SPAN_TOLERANCE_S:
+        elif abs(s_m - s_g) > tolerance or abs(e_m - e_g) > tolerance:
             flags.append("span_mismatch")
             warnings.append(
                 f"the streams cover different times: mic {s_m:.6g}-{e_m:.6g} s, goniometer "
-                f"{s_g:.6g}-{e_g:.6g} s (tolerance {SPAN_TOLERANCE_S:g} s); motions are "
+                f"{s_g:.6g}-{e_g:.6g} s (tolerance {tolerance:g} s); motions are "
                 "found only where the goniometer recorded")
     order = [f for f in INTEGRITY_FLAGS if f in flags]
     return IntegrityReport(tuple(sorted(gaps, key=lambda g: (g.start_s, g.stream))),

@@ -96,7 +96,8 @@ def read_angle(gonio: Stream, calibration: Any, config: Config) -> AngleSignal:
     # One pass for the raw extremes (the ADC rails), one to decimate (anti-aliased).
     # The first pass also finds zero-filled gaps (integrity stage).
     lo, hi = np.inf, -np.inf
-    gaps = integrity.goniometer_gap_finder(gonio.rate, starting_time=gonio.starting_time)
+    gaps = integrity.goniometer_gap_finder(gonio.rate, config.integrity,
+                                           starting_time=gonio.starting_time)
     for start in range(0, gonio.n_samples, CHUNK_SAMPLES):
         raw = gonio.read_raw(start, start + CHUNK_SAMPLES)
         lo, hi = min(lo, raw.min()), max(hi, raw.max())
@@ -154,8 +155,9 @@ def mic_pass(mic: Stream, motions: segment.Motions, config: Config, *, with_feat
     accs = [features.MotionFeatures(mic.rate, int(b - a), settings) for a, b in zip(i0, i1,
                                                                                   strict=True)]
     env = MicEnvelope(mic.n_samples)
-    gaps = integrity.mic_gap_finder(mic.rate, starting_time=mic.starting_time)
-    clips = integrity.ClipFinder()
+    gaps = integrity.mic_gap_finder(mic.rate, config.integrity,
+                                    starting_time=mic.starting_time)
+    clips = integrity.ClipFinder(config.integrity.clip_min_run)
     for start in range(0, mic.n_samples, CHUNK_SAMPLES):
         x = mic.read(start, start + CHUNK_SAMPLES)
         stop = start + x.size
@@ -271,7 +273,8 @@ def _process_session(path: str | Path, *, config: Config,
         # 8. Integrity: gaps in either stream, streams whose spans or clocks disagree.
         checked = integrity.check_streams(
             {s.name: (s.starting_time, s.duration_s, s.rate) for s in session.streams},
-            mic_gaps + (angle.gaps if angle is not None else ()), mic_clipped_fraction=clipped)
+            config.integrity, mic_gaps + (angle.gaps if angle is not None else ()),
+            mic_clipped_fraction=clipped)
         warnings += checked.warnings
         motions = _flag_intervals(motions, checked.gaps, "gap")
         motions_df = motions_frame(motions, counts, predicted, feats,
