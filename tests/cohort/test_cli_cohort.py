@@ -70,6 +70,33 @@ def test_cohort_json_and_bins(tmp_path):
     assert doc == json.loads((out / "cohort_stats.json").read_text())
 
 
+@pytest.mark.parametrize(("yes", "no"), [("1", "0"), ("yes", "no"), ("TRUE", "False"),
+                                         ("y", "n")])
+def test_a_hand_made_cohort_csv_may_code_crepitus_as_words_or_digits(tmp_path, yes, no):
+    out = tmp_path / "hand"
+    out.mkdir()
+    lines = ["subject_id,age_years,crepitus"] + [
+        f"S{i:02d},{age},{yes if crep else no}" for i, (age, crep) in
+        enumerate(zip(AGES, CREP, strict=True))] + ["S99,40,"]  # one without a result
+    (out / "cohort.csv").write_text("\n".join(lines) + "\n")
+    res = runner.invoke(app, ["cohort", str(out), "--json", "--no-report"])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert (doc["n_subjects"], doc["n_grouped"], doc["n_unknown_crepitus"]) == (15, 14, 1)
+    assert sum(g["n_crepitus"] for g in doc["groups"]) == sum(CREP)
+
+
+def test_a_cohort_csv_with_an_unreadable_crepitus_value_is_one_error(tmp_path):
+    out = tmp_path / "hand"
+    out.mkdir()
+    (out / "cohort.csv").write_text("subject_id,age_years,crepitus\nA,25,1\nB,35,maybe\n")
+    res = runner.invoke(app, ["cohort", str(out), "--no-report"])
+    assert res.exit_code == 1
+    assert res.stderr.strip() == (f"vag: error: {out / 'cohort.csv'}: crepitus value 'maybe' "
+                                  "is not true/false")
+    assert not (out / "cohort_stats.json").exists()
+
+
 def test_cohort_rebuilds_the_table_from_summaries(tmp_path):
     out = _cohort_dir(tmp_path, with_csv=False)
     res = runner.invoke(app, ["cohort", str(out), "--no-report", "--json"])

@@ -16,10 +16,12 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from vag._atomic import atomic_path, write_text
 from vag.batch.discover import read_summary
+from vag.errors import ParameterError
 
 #: The leading columns, in order; any other scalar field of summary.json follows, sorted.
 COHORT_COLUMNS = (
@@ -84,21 +86,54 @@ def write_cohort_table(table: pd.DataFrame, out_dir: str | os.PathLike[str]
     return csv_path, parquet_path
 
 
+#: How a yes/no column may be written in a cohort table (a batch writes true/false; a
+#: hand-made table may use 1/0 or yes/no); empty cells and these are missing.
+TRUE_WORDS = frozenset({"true", "1", "yes", "t", "y", "1.0"})
+FALSE_WORDS = frozenset({"false", "0", "no", "f", "n", "0.0"})
+MISSING_WORDS = frozenset({"", "nan", "none", "null", "<na>", "na"})
+
+
+def parse_bool(value: Any, column: str = "value") -> Any:
+    """True, False or ``pd.NA`` from a bool, 0/1 or a word of `TRUE_WORDS` / `FALSE_WORDS`.
+
+    Raises
+    ------
+    ParameterError
+        For anything else (``crepitus value 'maybe' is not true/false``).
+    """
+    if value is None or value is pd.NA or (isinstance(value, float) and value != value):
+        return pd.NA
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    text = str(value).strip().lower()
+    if text in TRUE_WORDS:
+        return True
+    if text in FALSE_WORDS:
+        return False
+    if text in MISSING_WORDS:
+        return pd.NA
+    raise ParameterError(f"{column} value {value!r} is not true/false")
+
+
 def read_cohort_table(path: str | os.PathLike[str]) -> pd.DataFrame:
-    """Read a cohort.csv back with the dtypes `cohort_table` gives."""
+    """Read a cohort.csv back with the dtypes `cohort_table` gives.
+
+    Raises
+    ------
+    ParameterError
+        Naming the file, for a yes/no column (``crepitus``, ``has_goniometer``) holding
+        something else.
+    """
     df = pd.read_csv(path, dtype={"subject_id": str, "session_file": str, "output_dir": str,
-                                  "sex": str, "knee": str, "group": str})
+                                  "sex": str, "knee": str, "group": str}
+                     | dict.fromkeys(_BOOL_COLUMNS, str))
     for col in _BOOL_COLUMNS:
         if col in df:
-            df[col] = df[col].map(_csv_bool).astype("boolean")
+            try:
+                df[col] = df[col].map(lambda v, c=col: parse_bool(v, c)).astype("boolean")
+            except ParameterError as exc:
+                raise ParameterError(str(exc), path=path) from None
     return df
-
-
-def _csv_bool(value: Any) -> Any:
-    if isinstance(value, bool):
-        return value
-    text = str(value).strip().lower()
-    return {"true": True, "false": False}.get(text, pd.NA)
 
 
 def collect_summaries(out_dir: str | os.PathLike[str]) -> pd.DataFrame:

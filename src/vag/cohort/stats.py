@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from vag.batch.table import parse_bool
 from vag.cohort.association import (
     ChiSquareTest,
     ExactTest,
@@ -34,8 +35,6 @@ from vag.errors import ParameterError, check_option
 GROUP_COLUMNS = ("group", "age_low_years", "age_high_years", "n_subjects", "n_crepitus",
                  "prevalence", "wilson_low", "wilson_high")
 REQUIRED_COLUMNS = ("subject_id", "age_years", "crepitus")
-_TRUE = {"true", "1", "yes", "t", "y", "1.0"}
-_FALSE = {"false", "0", "no", "f", "n", "0.0"}
 
 
 @dataclass(frozen=True)
@@ -112,22 +111,7 @@ def _clean(obj: Any) -> Any:
 
 def _as_bool(values: pd.Series) -> pd.Series:
     """Crepitus as True/False/NA from bools, 0/1 or text (as read back from CSV)."""
-
-    def one(v: Any) -> Any:
-        if v is None or (isinstance(v, float) and math.isnan(v)) or v is pd.NA:
-            return pd.NA
-        if isinstance(v, bool | np.bool_):
-            return bool(v)
-        text = str(v).strip().lower()
-        if text in _TRUE:
-            return True
-        if text in _FALSE:
-            return False
-        if text in ("", "nan", "none", "null", "<na>"):
-            return pd.NA
-        raise ParameterError(f"crepitus value {v!r} is not true/false")
-
-    return values.map(one).astype("boolean")
+    return values.map(lambda v: parse_bool(v, "crepitus")).astype("boolean")
 
 
 def subject_table(table: pd.DataFrame) -> pd.DataFrame:
