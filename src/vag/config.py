@@ -268,7 +268,7 @@ class CohortSection(_Section):
 
 
 #: Sections that no session's processing reads: the simulator's and the cohort
-#: statistics' (`Config.processing_sha256` leaves them out).
+#: statistics' (`Config.session_dict` leaves them out).
 SESSION_INDEPENDENT_SECTIONS = ("simulate", "cohort")
 
 
@@ -298,18 +298,18 @@ class Config(_Section):
         """Hash of the canonical JSON of the effective configuration."""
         return config_sha256(self.to_dict())
 
-    @property
-    def processing_sha256(self) -> str:
-        """Hash of the sections that a session's outputs depend on.
+    def session_dict(self) -> dict[str, Any]:
+        """The sections that a session's processing reads, as plain data.
 
-        All but `SESSION_INDEPENDENT_SECTIONS` ([simulate], [cohort]): `vag batch`
-        compares it to decide whether a session's old outputs can be reused, so that
-        changing the cohort's age bins does not make it process every session again.
+        All but `SESSION_INDEPENDENT_SECTIONS` ([simulate], [cohort]); part of the
+        ``processing_sha256`` that `vag batch` compares to decide whether a session's old
+        outputs can be reused (`vag.pipeline.PipelineDefinition.processing_sha256`), so
+        that changing the cohort's age bins does not make it process every session again.
         """
         data = self.to_dict()
         for name in SESSION_INDEPENDENT_SECTIONS:
             data.pop(name)
-        return config_sha256(data)
+        return data
 
     def replace(self, section: str, **values: Any) -> Config:
         """A copy with some keys of one section changed (validated)."""

@@ -133,6 +133,17 @@ def test_second_run_skips_up_to_date_sessions(small_folder, tmp_path, config):
                     pipeline="counts", report=False)
     assert nor.n_skipped == 4
 
+    # A definition file edited under the same name: a stage switched off runs them again.
+    mine = tmp_path / "mine.toml"
+    mine.write_text('name = "mine"\n')
+    runs = [run_batch(small_folder, out, config=changed, jobs=1, job=jobs.summary_job,
+                      pipeline=mine, report=False) for _ in range(2)]
+    assert (runs[0].n_done, runs[1].n_skipped) == (4, 4)
+    mine.write_text('name = "mine"\n[stages.features]\nenabled = false\n')
+    edited = run_batch(small_folder, out, config=changed, jobs=1, job=jobs.summary_job,
+                       pipeline=mine, report=False)
+    assert edited.n_done == 4
+
 
 def test_incomplete_or_foreign_outputs_are_not_reused(small_folder, tmp_path, config):
     out = tmp_path / "out"

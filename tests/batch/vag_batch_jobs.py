@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from vag._atomic import atomic_dir
-from vag.batch.discover import effective_config, file_sha256
+from vag.batch.discover import effective_config, file_sha256, processing_hash
 from vag.errors import ParameterError
 from vag.io import read_session
 
@@ -38,7 +38,7 @@ def summary_job(session_path: Path, output_dir: Path, *, config, pipeline, repor
         "crepitus": crepitus, "n_events": int(mic.size), "estimated_bifurcation_deg_s": None,
         "warnings": ["one", "two"], "methods": {"detect": {"method": "x"}},
         "config": applied.to_dict(), "config_sha256": applied.sha256,
-        "processing_sha256": applied.processing_sha256, "pipeline": name,
+        "processing_sha256": processing_hash(config, pipeline)[0], "pipeline": name,
         "input": str(session_path), "input_sha256": file_sha256(session_path),
         "vag_version": "test", "created_utc": "2026-01-01T00:00:00Z", "mic_rms": float(
             np.sqrt(np.mean(mic**2))),

@@ -79,19 +79,11 @@ def test_hash_is_canonical():
     assert config_sha256({"b": 1, "a": [1, 2]}) == config_sha256({"a": [1, 2], "b": 1})
 
 
-def test_processing_hash_leaves_out_only_the_sections_no_session_reads():
+def test_session_dict_leaves_out_only_the_sections_no_session_reads():
     cfg = load_config()
-    assert cfg.processing_sha256 != cfg.sha256
-    # [cohort] and [simulate] change the config's hash, not the processing hash.
-    for other in (cfg.replace("cohort", age_bins=[18, 50, 100]),
-                  cfg.replace("simulate", mic_rate_hz=8000.0)):
-        assert other.sha256 != cfg.sha256
-        assert other.processing_sha256 == cfg.processing_sha256
-    # Any other section changes both.
-    for other in (cfg.replace("detect", threshold_sigma=cfg.detect.threshold_sigma + 1),
-                  cfg.replace("report", dpi=cfg.report.dpi + 10),
-                  cfg.replace("model", damping_ratio=0.3)):
-        assert other.processing_sha256 != cfg.processing_sha256
+    assert sorted(cfg.session_dict()) == sorted(set(Config.model_fields) - {"simulate",
+                                                                            "cohort"})
+    assert cfg.session_dict()["detect"] == cfg.to_dict()["detect"]
 
 
 @pytest.mark.parametrize(("text", "message"), [

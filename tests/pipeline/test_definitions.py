@@ -38,6 +38,34 @@ def test_file_with_params_changes_the_effective_config(tmp_path):
     assert d.methods(cfg)["detect"] == "matched"
 
 
+def test_processing_hash_follows_what_shapes_the_outputs(tmp_path, monkeypatch):
+    import vag
+
+    cfg = load_config()
+    base = write(tmp_path, 'name = "mine"\n')
+    h = load_pipeline(base).processing_sha256(cfg)
+    assert h == load_pipeline("default").processing_sha256(cfg)  # same stages, same methods
+    # Not the cohort's or the simulator's settings.
+    assert load_pipeline(base).processing_sha256(
+        cfg.replace("cohort", age_bins=[18, 50, 100]).replace("simulate", seed=7)) == h
+    # Any stage parameter (here through the definition's params), method or enabled flag.
+    changed = {
+        "params": '[stages.count]\nparams = { crepitus_min_cycles = 7 }\n',
+        "method": '[stages.detect]\nmethod = "matched"\n',
+        "disabled": '[stages.features]\nenabled = false\n',
+        "disabled compare": '[stages.compare]\nenabled = false\n',
+    }
+    hashes = {h}
+    for text in changed.values():
+        d = load_pipeline(write(tmp_path, 'name = "mine"\n' + text))
+        hashes.add(d.processing_sha256(d.apply(cfg)))
+    assert len(hashes) == 1 + len(changed)
+    assert load_pipeline(base).processing_sha256(cfg.replace("report", dpi=100)) != h
+    # And the version of vag that processes.
+    monkeypatch.setattr(vag, "__version__", "99.0")
+    assert load_pipeline(base).processing_sha256(cfg) != h
+
+
 @pytest.mark.parametrize(("text", "match"), [
     ("[stages.smooth]\nmethod = 'x'\n", "unknown stage 'smooth' \\(known: calibrate, kinematics, "
      "segment, detect, count, compare, features\\)"),

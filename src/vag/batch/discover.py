@@ -87,6 +87,8 @@ def _inside(path: Path, parent: Path) -> bool:
 def effective_config(config: Config, pipeline: str | os.PathLike[str]) -> tuple[Config, str]:
     """The config a pipeline definition runs with, and the definition's name.
 
+    See `processing_hash` for the hash that the definition's outputs record.
+
     `vag.pipeline.process_session` applies the definition's settings to the config
     before it records ``config_sha256`` and ``processing_sha256``; old outputs are
     compared with the latter.
@@ -100,6 +102,22 @@ def effective_config(config: Config, pipeline: str | os.PathLike[str]) -> tuple[
 
     definition = load_pipeline(pipeline)
     return definition.apply(config), definition.name
+
+
+def processing_hash(config: Config, pipeline: str | os.PathLike[str]) -> tuple[str, str]:
+    """The ``processing_sha256`` and name that outputs of this definition will record.
+
+    `vag.pipeline.PipelineDefinition.processing_sha256` of the applied config.
+
+    Raises
+    ------
+    VagError
+        For an unknown pipeline name or an invalid definition file.
+    """
+    from vag.pipeline import load_pipeline
+
+    definition = load_pipeline(pipeline)
+    return definition.processing_sha256(definition.apply(config)), definition.name
 
 
 def read_summary(output_dir: Path) -> dict | None:
@@ -117,9 +135,9 @@ def is_up_to_date(
     """True when the task's outputs are complete and made from this input and config.
 
     Complete: every file of `OUTPUT_FILES` (and the report when asked for) is there
-    and summary.json parses. Same: its ``processing_sha256`` (of the config the pipeline
-    definition applied, see `effective_config`, without the sections no session reads:
-    `vag.config.Config.processing_sha256`) and ``pipeline`` name match and its
+    and summary.json parses. Same: its ``processing_sha256`` (`processing_hash`: the
+    config the definition runs with, less the sections no session reads, each stage's
+    method and whether it runs, and the vag version) and ``pipeline`` name match and its
     ``input_sha256`` equals the session file's hash (computed only when the cheaper
     checks pass). Outputs written before vag recorded ``processing_sha256`` are not
     reused.

@@ -65,10 +65,9 @@ def probe_pipeline(config: Config, pipeline: str | Path) -> tuple[str, str]:
     Run once per batch before the sessions, so that the caller need not import the
     pipeline (the workers have it loaded) and a bad definition fails the batch at once.
     """
-    from vag.batch.discover import effective_config
+    from vag.batch.discover import processing_hash
 
-    applied, name = effective_config(config, pipeline)
-    return applied.processing_sha256, name
+    return processing_hash(config, pipeline)
 
 
 def one_line(exc: BaseException) -> str:
@@ -93,7 +92,7 @@ def run_task(
     """Run one session in a worker; every error becomes a failed `FileOutcome`.
 
     `processing_sha256` and `pipeline_name` are those the outputs will record (see
-    `vag.batch.discover.effective_config`); outputs with the same ones and the same
+    `vag.batch.discover.processing_hash`); outputs with the same ones and the same
     input hash are reused unless `force`.
     """
     os.environ.setdefault("MPLBACKEND", "Agg")  # workers never open a window

@@ -144,7 +144,7 @@ def summary_dict(
         "vag_version": version,
         "config": config.to_dict(),
         "config_sha256": config.sha256,
-        "processing_sha256": config.processing_sha256,
+        "processing_sha256": definition.processing_sha256(config),
         "input": input_path,
         "input_sha256": input_sha256,
         "created_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),

@@ -20,7 +20,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from vag.config import Config
+from vag.config import Config, config_sha256
 from vag.errors import ConfigError
 
 #: Stages in the order they run.
@@ -83,6 +83,19 @@ class PipelineDefinition:
                     raise ConfigError(f"[stages.{stage}] params: {exc}",
                                       path=self.source) from None
         return config
+
+    def processing_sha256(self, config: Config) -> str:
+        """Hash of all that shapes a session's outputs when this definition runs `config`.
+
+        `config` is the applied one (`apply`). Hashed: its sections that a session reads
+        (`Config.session_dict`, which holds every stage's parameters), each stage's method
+        or None when disabled (`methods`), and the vag version, so that an edited
+        definition file or an upgrade of vag makes `vag batch` process a session again.
+        """
+        from vag import __version__
+
+        return config_sha256({"config": config.session_dict(), "methods": self.methods(config),
+                              "vag_version": __version__})
 
     def methods(self, config: Config) -> dict[str, str | None]:
         """Method of each stage (None when disabled), as run with `config`."""
