@@ -202,3 +202,22 @@ def test_trend_is_unchanged_by_linear_scores_and_needs_distinct_scores():
     assert a.z == pytest.approx(b.z) and a.p_value == pytest.approx(b.p_value)
     assert cochran_armitage_test([9, 6, 3], [10, 12, 10], scores=[1, 1, 1]) == \
         "every non-empty group has the same score"
+
+
+def test_a_large_cohort_falls_back_to_monte_carlo_without_building_the_tables():
+    """720 subjects in 6 groups: ~10^9 tables. Counting them must not expand them all.
+
+    (The first version expanded every surviving partial table by all n_j + 1 counts
+    before pruning: about 6.5 GB here.) numpy's allocations are traced by tracemalloc.
+    """
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        result = exact_test(np.array([100, 80, 60, 40, 20, 10]), np.full(6, 120),
+                            n_resamples=2000)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert result.method == "monte-carlo" and result.n_resamples == 2000
+    assert peak < 200e6, f"{peak / 1e6:.0f} MB"

@@ -123,21 +123,26 @@ def chi_square_test(n_positive: np.ndarray, n_total: np.ndarray) -> ChiSquareTes
 def _log_weights(n: np.ndarray, total_positive: int, max_tables: int) -> np.ndarray | None:
     """log prod_j C(n_j, x_j) of every 2 x g table with column totals n and row total K.
 
-    None when there are more than `max_tables` tables. Partial tables are pruned so that
-    each survivor extends to at least one full table; hence no intermediate array is
-    larger than the result.
+    None when there are more than `max_tables` tables. Group by group, each partial table
+    is extended only by the counts x_j that still lead to a full table (the sum stays
+    within K and the groups left can make up the rest), so every array is as long as
+    the partial tables that survive, never more than `max_tables` (their number is known
+    before any is built).
     """
     remaining = np.concatenate([np.cumsum(n[::-1])[::-1][1:], [0]])
     sums = np.zeros(1, dtype=np.int64)
     logw = np.zeros(1)
     for nj, rest in zip(n, remaining, strict=True):
-        x = np.arange(nj + 1)
-        new_sums = (sums[:, None] + x[None, :]).ravel()
-        new_logw = (logw[:, None] + _log_comb(nj, x)[None, :]).ravel()
-        ok = (new_sums <= total_positive) & (new_sums + rest >= total_positive)
-        sums, logw = new_sums[ok], new_logw[ok]
-        if sums.size > max_tables:
+        lo = np.maximum(0, total_positive - rest - sums)
+        hi = np.minimum(nj, total_positive - sums)
+        counts = np.maximum(hi - lo + 1, 0)
+        size = int(counts.sum())
+        if size > max_tables:
             return None
+        parent = np.repeat(np.arange(sums.size), counts)
+        x = lo[parent] + (np.arange(size) - np.repeat(np.cumsum(counts) - counts, counts))
+        sums = sums[parent] + x
+        logw = logw[parent] + _log_comb(int(nj), x)
     return logw
 
 
