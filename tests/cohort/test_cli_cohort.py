@@ -128,6 +128,15 @@ def test_cohort_out_elsewhere_and_set(tmp_path):
     assert not (out / "cohort_stats.json").exists()
 
 
+def test_cohort_out_that_cannot_be_written_is_one_error(tmp_path):
+    out = _cohort_dir(tmp_path)
+    bad = out / "cohort.csv" / "sub"  # below a file
+    res = runner.invoke(app, ["cohort", str(out), "--out", str(bad)])
+    assert res.exit_code == 1, res.output
+    assert res.stderr.strip() == \
+        f"vag: error: {bad}: cannot write the cohort outputs: Not a directory"
+
+
 @pytest.mark.parametrize(("args", "code", "message"), [
     (["--bins", "20,x"], 2, "'20,x' is not a comma-separated list of ages"),
     (["--bins", "50,30"], 1, "age_bins must be two or more increasing edges"),

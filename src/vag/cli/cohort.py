@@ -16,6 +16,7 @@ from vag.cli._common import (
     handle_errors,
     print_json,
 )
+from vag.errors import VagError
 
 
 def parse_bins(text: str) -> list[float]:
@@ -111,20 +112,24 @@ def cohort(
         cfg = cfg.replace("cohort", age_bins=parse_bins(bins))
     table, rebuilt = load_cohort_table(cohort_dir)
     out_dir = out or cohort_dir
-    if rebuilt:
-        write_cohort_table(table, out_dir)
-        typer.echo(f"vag: note: no cohort.csv in {cohort_dir}: rebuilt it from "
-                   f"{len(table)} summary.json files", err=True)
     c = cfg.cohort
     stats = cohort_statistics(table, age_bins=c.age_bins, confidence_level=c.confidence_level,
                               trend_scores=c.trend_scores)
     source = "cohort.csv (rebuilt from summary.json files)" if rebuilt else "cohort.csv"
-    write_cohort_outputs(out_dir, stats, config_sha256=cfg.sha256, source=source)
     report_path = None
-    if not no_report:
-        from vag.report import write_cohort_report
+    try:  # a folder that cannot be made or written: one line, like vag batch's
+        if rebuilt:
+            write_cohort_table(table, out_dir)
+            typer.echo(f"vag: note: no cohort.csv in {cohort_dir}: rebuilt it from "
+                       f"{len(table)} summary.json files", err=True)
+        write_cohort_outputs(out_dir, stats, config_sha256=cfg.sha256, source=source)
+        if not no_report:
+            from vag.report import write_cohort_report
 
-        report_path = write_cohort_report(out_dir, table=table, stats=stats, config=cfg)
+            report_path = write_cohort_report(out_dir, table=table, stats=stats, config=cfg)
+    except OSError as exc:
+        raise VagError(f"cannot write the cohort outputs: {exc.strerror or exc}",
+                       path=out_dir) from None
     for note in stats.warnings:
         typer.echo(f"vag: warning: {note}", err=True)
     if as_json:
