@@ -36,6 +36,19 @@ def test_find_sessions_leaves_out_the_output_folder(small_folder):
     assert "results/old/X.h5" not in [t.relpath for t in find_sessions(small_folder, out)]
 
 
+@pytest.mark.parametrize("where", ["same", "parent"])
+def test_outputs_in_the_folder_itself_or_above_it_hide_no_session(small_folder, tmp_path,
+                                                                    config, where):
+    out = small_folder if where == "same" else small_folder.parent
+    names = ["S04.hdf5", "a/S01.h5", "a/S02.h5", "b/c/S03.h5"]
+    assert [t.relpath for t in find_sessions(small_folder, out)] == names
+    result = run_batch(small_folder, out, config=config, jobs=1, job=jobs.summary_job)
+    assert result.n_done == 4
+    # Rerun: the output folders beside the sessions are searched but hold no session.
+    again = run_batch(small_folder, out, config=config, jobs=1, job=jobs.summary_job)
+    assert again.n_skipped == 4 and [o.relpath for o in again.outcomes] == names
+
+
 def test_find_sessions_errors(tmp_path):
     with pytest.raises(ParameterError, match="no such folder"):
         find_sessions(tmp_path / "nope", tmp_path / "out")

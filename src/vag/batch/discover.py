@@ -54,11 +54,14 @@ def find_sessions(
     if not folder.is_dir():
         raise ParameterError("is a file, not a folder of sessions", path=folder)
     wanted = tuple(s.lower() for s in suffixes)
+    # Left out only when the outputs sit inside the folder; an output folder that is the
+    # folder itself or holds it leaves every subfolder to be searched.
+    skip = out_dir if folder in out_dir.parents else None
     tasks: list[SessionTask] = []
     for root, dirs, files in os.walk(folder, followlinks=False):
         here = Path(root)
         dirs[:] = sorted(d for d in dirs if not d.startswith(".")
-                         and not _inside(here / d, out_dir))
+                         and not (skip is not None and _inside(here / d, skip)))
         for name in sorted(files):
             if name.startswith(".") or not name.lower().endswith(wanted):
                 continue
