@@ -50,6 +50,30 @@ def browser():
         b.close()
 
 
+#: Each image's state in the page, and the share of opaque pixels in its last row as the
+#: browser decoded it: a figure is opaque to its last row, and a truncated PNG, which
+#: Chromium still shows as "complete" with its full size, decodes transparent at the end.
+_IMAGE_STATE = """els => els.map(e => {
+  const c = document.createElement("canvas");
+  c.width = e.naturalWidth; c.height = e.naturalHeight;
+  let last = 0;
+  if (c.width > 0 && c.height > 0) {
+    const g = c.getContext("2d");
+    g.drawImage(e, 0, 0);
+    const d = g.getImageData(0, c.height - 1, c.width, 1).data;
+    for (let i = 3; i < d.length; i += 4) last += d[i] === 255;
+    last /= c.width;
+  }
+  return {complete: e.complete, w: e.naturalWidth, h: e.naturalHeight, alt: e.alt,
+          last_row_opaque: last};
+})"""
+
+
+def _decoded_whole(image: dict) -> None:
+    assert image["complete"] and image["w"] > 0 and image["h"] > 0, image
+    assert image["last_row_opaque"] == 1.0, f"not decoded to its last row: {image}"
+
+
 def _load(browser, html: Path):
     """Open `html`; return (console errors, page errors, image states, screenshot)."""
     page = browser.new_page(viewport={"width": 1200, "height": 900})
@@ -58,9 +82,7 @@ def _load(browser, html: Path):
     page.on("pageerror", lambda e: failures.append(str(e)))
     page.on("requestfailed", lambda r: failures.append(f"request failed: {r.url}"))
     page.goto(html.resolve().as_uri(), wait_until="load")
-    images = page.eval_on_selector_all(
-        "img", "els => els.map(e => ({complete: e.complete, w: e.naturalWidth, "
-        "h: e.naturalHeight, alt: e.alt}))")
+    images = page.eval_on_selector_all("img", _IMAGE_STATE)
     shot = page.screenshot(full_page=True)
     title = page.title()
     page.close()
@@ -84,7 +106,7 @@ def test_subject_report_in_chromium(browser, outputs_factory, kind):
     assert console == [] and failures == []
     assert len(images) == (2 if kind == "no_goniometer" else 3)
     for image in images:
-        assert image["complete"] and image["w"] > 0 and image["h"] > 0, image
+        _decoded_whole(image)
         assert image["alt"].startswith("Figure ")
     # The escaped subject id is shown as text: no script ran, the title holds it.
     assert title == "vag report: subject <script>alert(1)</script>"
@@ -104,5 +126,30 @@ def test_cohort_report_in_chromium(browser, tmp_path):
     html = write_cohort_report(tmp_path, table=table, stats=stats)
     console, failures, images, shot, _ = _load(browser, html)
     assert console == [] and failures == []
-    assert len(images) == 1 and images[0]["w"] > 0
+    assert len(images) == 1
+    _decoded_whole(images[0])
     _not_blank(shot)
+
+
+def test_the_checks_catch_a_truncated_or_broken_figure(browser, outputs_factory, tmp_path):
+    """The checks above can fail: one figure cut short, one not a PNG at all."""
+    import re
+
+    from vag.report import write_subject_report
+
+    page = write_subject_report(outputs_factory(kind="crepitus")).read_text()
+    data = re.findall(r'src="data:image/png;base64,([^"]+)"', page)
+    assert len(data) == 3
+    cut = tmp_path / "cut.html"
+    cut.write_text(page.replace(data[0], data[0][:5000]))
+    _, _, images, _, _ = _load(browser, cut)
+    assert images[0]["complete"] and images[0]["w"] > 0  # what the browser alone says
+    with pytest.raises(AssertionError, match="not decoded to its last row"):
+        _decoded_whole(images[0])
+    for image in images[1:]:
+        _decoded_whole(image)
+    broken = tmp_path / "broken.html"
+    broken.write_text(page.replace(data[1], "bm90IGEgUE5H"))
+    _, _, images, _, _ = _load(browser, broken)
+    with pytest.raises(AssertionError):
+        _decoded_whole(images[1])
