@@ -139,7 +139,8 @@ def test_cohort_out_that_cannot_be_written_is_one_error(tmp_path):
 
 @pytest.mark.parametrize(("args", "code", "message"), [
     (["--bins", "20,x"], 2, "'20,x' is not a comma-separated list of ages"),
-    (["--bins", "50,30"], 1, "age_bins must be two or more increasing edges"),
+    (["--bins", "50,30"], 1, "vag: error: --bins: [cohort]: age_bins must be two or more "
+     "increasing edges"),
     (["--set", "cohort.trend_scores=log"], 1, "cohort.trend_scores"),
 ])
 def test_cohort_option_errors(tmp_path, args, code, message):

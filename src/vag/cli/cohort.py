@@ -16,7 +16,7 @@ from vag.cli._common import (
     handle_errors,
     print_json,
 )
-from vag.errors import VagError
+from vag.errors import ConfigError, VagError
 
 
 def parse_bins(text: str) -> list[float]:
@@ -34,24 +34,24 @@ def _check_bins(text: str | None) -> str | None:
 
 
 def _test_lines(stats: Any) -> list[str]:
-    from vag.cohort.association import format_p_value as _p
+    from vag.cohort.association import p_text
 
     lines = []
     chi, exact, trend, fit = stats.chi_square, stats.exact, stats.trend, stats.logistic
     lines.append(f"chi-square: not computed ({chi})" if isinstance(chi, str) else
-                 f"chi-square: X2 = {chi.statistic:.3f}, {chi.dof} dof, p = {_p(chi.p_value)}")
+                 f"chi-square: X2 = {chi.statistic:.3f}, {chi.dof} dof, {p_text(chi.p_value)}")
     lines.append(f"exact test: not computed ({exact})" if isinstance(exact, str) else
-                 f"exact test ({exact.method}): p = {_p(exact.p_value)}")
+                 f"exact test ({exact.method}): {p_text(exact.p_value)}")
     lines.append(f"Cochran-Armitage trend: not computed ({trend})" if isinstance(trend, str)
-                 else f"Cochran-Armitage trend: z = {trend.z:.3f}, p = {_p(trend.p_value)} "
-                 f"(two-sided), p = {_p(trend.p_decreasing)} for prevalence falling with age")
+                 else f"Cochran-Armitage trend: z = {trend.z:.3f}, {p_text(trend.p_value)} "
+                 f"(two-sided), {p_text(trend.p_decreasing)} for prevalence falling with age")
     if isinstance(fit, str):
         lines.append(f"logistic regression on age: not computed ({fit})")
     else:
         level = f"{100 * fit.confidence_level:g} %"
         lines.append(f"logistic regression on age ({fit.method}): {fit.slope_per_year:.4f} "
                      f"per year ({level} CI {fit.slope_ci_low:.4f} to {fit.slope_ci_high:.4f}), "
-                     f"p = {_p(fit.p_value)}; odds ratio per decade "
+                     f"{p_text(fit.p_value)}; odds ratio per decade "
                      f"{fit.odds_ratio_per_decade:.3f} ({fit.odds_ratio_ci_low:.3f} to "
                      f"{fit.odds_ratio_ci_high:.3f})")
     return lines
@@ -109,7 +109,10 @@ def cohort(
 
     cfg = get_config(config, set_)
     if bins is not None:
-        cfg = cfg.replace("cohort", age_bins=parse_bins(bins))
+        try:
+            cfg = cfg.replace("cohort", age_bins=parse_bins(bins))
+        except ConfigError as exc:
+            raise ConfigError(str(exc).removeprefix("replace(): "), path="--bins") from None
     table, rebuilt = load_cohort_table(cohort_dir)
     out_dir = out or cohort_dir
     c = cfg.cohort

@@ -70,6 +70,12 @@ def format_p_value(p_value: float) -> str:
     return f"{p_value:.4f}" if p_value < 0.01 else f"{p_value:.3f}"
 
 
+def p_text(p_value: float) -> str:
+    """``p = 0.012``, or ``p < 0.0001`` (`format_p_value` with its relation)."""
+    text = format_p_value(p_value)
+    return f"p {text}" if text.startswith("<") else f"p = {text}"
+
+
 def _check_counts(n_positive: np.ndarray, n_total: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     k = np.asarray(n_positive, dtype=float).reshape(-1)
     n = np.asarray(n_total, dtype=float).reshape(-1)

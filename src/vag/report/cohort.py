@@ -129,6 +129,12 @@ def _nan(value: Any) -> bool:
     return value is None or (isinstance(value, float) and math.isnan(value))
 
 
+def _p_text(value: Any) -> str:
+    from vag.cohort.association import p_text
+
+    return "p –" if _nan(value) else p_text(float(value))
+
+
 def _p(value: Any) -> str:
     from vag.cohort.association import format_p_value
 
@@ -164,8 +170,8 @@ def _describe(attr: str, t: Any) -> list[str]:
         return ["–", _p(t.p_value), extra]
     if attr == "trend":
         return [f"z = {t.z:.3g}", _p(t.p_value),
-                f"two-sided; one-sided for prevalence falling with age p = "
-                f"{_p(t.p_decreasing)}; {t.n_groups} groups"]
+                f"two-sided; one-sided for prevalence falling with age "
+                f"{_p_text(t.p_decreasing)}; {t.n_groups} groups"]
     level = f"{100 * t.confidence_level:g} %"
     return [f"slope = {t.slope_per_year:.3g} /year", _p(t.p_value),
             f"{level} CI {t.slope_ci_low:.3g} to {t.slope_ci_high:.3g} per year; odds ratio "
