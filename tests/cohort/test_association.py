@@ -226,6 +226,6 @@ def test_a_large_cohort_falls_back_to_monte_carlo_without_building_the_tables():
 def test_p_values_are_printed_with_their_relation():
     from vag.cohort.association import format_p_value, p_text
 
-    assert [p_text(p) for p in (0.5, 0.0123, 0.00012, 0.00001)] == \
-        ["p = 0.500", "p = 0.0123", "p = 0.0001", "p < 0.0001"]
+    assert [p_text(p) for p in (0.5, 0.0123, 0.0034, 0.00012, 0.00001)] == \
+        ["p = 0.500", "p = 0.012", "p = 0.0034", "p = 0.0001", "p < 0.0001"]
     assert format_p_value(0.00001) == "< 0.0001"  # for a table column headed "p"
