@@ -32,7 +32,7 @@ COHORT_COLUMNS = (
     "has_goniometer", "mic_unit", "n_downward_motions", "n_downward_with_crepitus",
     "n_events", "n_bursts", "critical_angular_velocity_deg_s",
     "critical_sliding_velocity_mm_s", "bifurcation_method", "implied_parameter",
-    "implied_parameter_value", "pipeline", "n_warnings", "warnings",
+    "implied_parameter_value", "pipeline", "n_warnings", "warnings", "integrity_flags",
     "vag_version", "config_sha256", "input_sha256",
 )
 #: Summary fields not copied: nested, time- and machine-dependent, or only for resuming.
@@ -52,6 +52,10 @@ def cohort_row(summary: Mapping[str, Any], *, session_file: str, output_dir: str
             items = list(value) if isinstance(value, list | tuple) else [value]
             row["n_warnings"] = len(items)
             row["warnings"] = " | ".join(" ".join(str(w).split()) for w in items)
+        elif key == "integrity" and isinstance(value, Mapping):
+            # The recording's quality flags, for a statistician to filter on.
+            flags = value.get("flags") or []
+            row["integrity_flags"] = " | ".join(str(f) for f in flags)
         elif value is None or isinstance(value, str | int | float | bool):
             row[key] = value
     return row

@@ -30,7 +30,8 @@ _GROUP_COLUMNS = ("group", "n_subjects", "n_crepitus", "prevalence", "wilson_low
                   "wilson_high")
 _SESSION_HEADERS = {
     "subject_id": "subject", "age_years": "age (years)", "sex": "sex", "knee": "knee",
-    "group": "group", "n_upward_motions": "upward", "n_upward_with_crepitus": "with crepitus",
+    "group": "recorded group", "n_upward_motions": "upward",
+    "n_upward_with_crepitus": "with crepitus",
     "crepitus": "crepitus", "estimated_bifurcation_deg_s": "bifurcation (deg/s)",
     "session_file": "session",
 }
