@@ -164,15 +164,20 @@ def atomic_dir(path: str | os.PathLike[str]) -> Iterator[Path]:
     path.parent.mkdir(parents=True, exist_ok=True)
     remove_stale_temporaries(path)
     tmp = _tmp_dir(path, ".tmp")
+    old = moved = None
     try:
         yield tmp
-        old = None
         if path.exists():
             old = _tmp_dir(path, ".old")
             os.replace(path, old / path.name)
+            moved = old / path.name
         os.replace(tmp, path)
+    except BaseException:
+        if moved is not None and not os.path.lexists(path):
+            os.replace(moved, path)  # the new one did not land: the old one goes back
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
-    except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)

@@ -125,3 +125,24 @@ def test_a_killed_process_not_yet_reaped_counts_as_dead():
     finally:
         proc.kill()
         proc.wait()
+
+
+def test_a_failed_swap_puts_the_old_folder_back(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    with atomic_dir(out) as d:
+        (d / "summary.json").write_text('{"old": 1}')
+    real = os.replace
+    calls = []
+
+    def second_fails(src, dst):
+        calls.append(dst)
+        if len(calls) == 2:  # the new folder onto the target: EBUSY, EXDEV, ...
+            raise OSError(16, "Device or resource busy")
+        return real(src, dst)
+
+    monkeypatch.setattr(_atomic.os, "replace", second_fails)
+    with pytest.raises(OSError, match="busy"), atomic_dir(out) as d:
+        (d / "summary.json").write_text('{"new": 1}')
+    monkeypatch.setattr(_atomic.os, "replace", real)
+    assert (out / "summary.json").read_text() == '{"old": 1}'
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]  # no .old or .tmp left

@@ -68,18 +68,49 @@ def test_files_follow_the_contract(session, tmp_path):
 def test_outputs_are_reproducible_and_replace_atomically(session, tmp_path):
     before = sha(session)
     out = tmp_path / "o"
-    out.mkdir()
-    (out / "stale.txt").write_text("old")
+    out.mkdir()  # an empty folder may be given
     config = load_config()
     write_outputs(process_session(session, config=config), out, report=False)
     first = {p.name: sha(p) for p in out.iterdir()}
+    (out / "stale.txt").write_text("old")  # left in an earlier output folder
     write_outputs(process_session(session, config=config), out, report=False)
     second = {p.name: sha(p) for p in out.iterdir()}
-    assert "stale.txt" not in first  # the folder is replaced as a whole
+    assert "stale.txt" not in second  # the folder is replaced as a whole
+    assert set(first) == set(second)
     for name in ("motions.csv", "events.csv", "trace.npz"):
         assert first[name] == second[name], name
     assert sha(session) == before  # the input is never modified
     assert [p.name for p in tmp_path.iterdir()] == ["o"]  # no temporary left behind
+
+
+def test_an_out_folder_that_is_not_an_output_is_never_replaced(session, tmp_path,
+                                                                monkeypatch):
+    """--out given a folder of recordings by mistake: refused before any work, intact."""
+    data = tmp_path / "data"
+    data.mkdir()
+    own = data / "S02.h5"
+    own.write_bytes(session.read_bytes())
+    (data / "thesis.docx").write_text("years of work")
+    runner = CliRunner()
+    cases = {
+        data: "holds the session being processed (S02.h5)",
+        tmp_path: "holds the session being processed",
+    }
+    for out, message in cases.items():
+        res = runner.invoke(app, ["process", str(own), "--out", str(out), "--no-report"])
+        assert res.exit_code == 1 and message in res.stderr, res.output
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "notes.txt").write_text("keep")
+    res = runner.invoke(app, ["process", str(session), "--out", str(other), "--no-report"])
+    assert res.exit_code == 1
+    assert "exists and is not a vag output folder (no summary.json)" in res.stderr
+    monkeypatch.chdir(other)
+    res = runner.invoke(app, ["process", str(session), "--out", ".", "--no-report"])
+    assert res.exit_code == 1 and "is the current folder" in res.stderr
+    assert sorted(p.name for p in data.iterdir()) == ["S02.h5", "thesis.docx"]
+    assert sha(own) == sha(session) and (other / "notes.txt").read_text() == "keep"
+    assert sorted(p.name for p in other.iterdir()) == ["notes.txt"]  # no temporary left
 
 
 def test_cli_process_json_and_report(session, tmp_path):

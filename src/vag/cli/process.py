@@ -49,10 +49,13 @@ def process(
       vag process S01.h5 --pipeline counts --no-report --set count.crepitus_min_cycles=10
     """  # noqa: E501
     from vag.pipeline import process_session, write_outputs
+    from vag.pipeline.outputs import check_replaceable
 
     cfg = get_config(config, set_)
+    target = out or default_out_dir(session)
+    check_replaceable(target, keep=[session])  # before the work, not after it
     result = process_session(session, config=cfg, pipeline=pipeline)
-    out_dir = write_outputs(result, out or default_out_dir(session), report=not no_report)
+    out_dir = write_outputs(result, target, report=not no_report)
     for warning in result.summary["warnings"]:
         typer.echo(f"vag: warning: {warning}", err=True)
     if as_json:

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import io
 import json
+import os
 import zipfile
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -52,6 +54,35 @@ def write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
             zf.writestr(info, buf.getvalue())
 
 
+def check_replaceable(out_dir: Path, *, keep: Sequence[Path] = ()) -> None:
+    """Raise `VagError` unless `out_dir` may be replaced as a whole by new outputs.
+
+    It may when it does not exist, is empty, or is an earlier vag output folder (it has
+    summary.json) that holds none of `keep` (the session being processed). Anything
+    else would be deleted with it: a folder of recordings given as ``--out`` by mistake,
+    the current folder, the input.
+    """
+    if not os.path.lexists(out_dir):
+        return
+    if not out_dir.is_dir():
+        raise VagError("is a file, not an output folder", path=out_dir)
+    here = out_dir.resolve()
+    cwd = Path.cwd().resolve()
+    if here == cwd or here in cwd.parents:
+        raise VagError("is the current folder (or holds it): the outputs replace their "
+                       "folder as a whole; give a folder of its own, e.g. --out OUT",
+                       path=out_dir)
+    for path in keep:
+        if here in path.resolve().parents:
+            raise VagError(f"holds the session being processed ({path.name}); the outputs "
+                           "replace their folder as a whole: give another folder",
+                           path=out_dir)
+    if not (out_dir / "summary.json").is_file() and any(out_dir.iterdir()):
+        raise VagError("exists and is not a vag output folder (no summary.json); the "
+                       "outputs would replace everything in it: give a new or empty folder",
+                       path=out_dir)
+
+
 def write_outputs(result: ProcessResult, out_dir: str | Path, *, report: bool = True) -> Path:
     """Write a processed session's files into `out_dir`, replacing it atomically.
 
@@ -72,10 +103,13 @@ def write_outputs(result: ProcessResult, out_dir: str | Path, *, report: bool = 
     Raises
     ------
     VagError
-        When the folder cannot be written (no permission, disk full); the previous
-        contents of `out_dir`, if any, are then left as they were.
+        When `out_dir` may not be replaced (`check_replaceable`: it holds other files or
+        the session itself), or cannot be written (no permission, disk full); the
+        previous contents of `out_dir`, if any, are then left as they were.
     """
     out_dir = Path(out_dir)
+    check_replaceable(out_dir, keep=[Path(result.summary["input"])]
+                      if result.summary.get("input") else [])
     try:
         with atomic_dir(out_dir) as tmp:
             (tmp / "motions.csv").write_text(_csv_text(result.motions), encoding="utf-8")
