@@ -49,6 +49,18 @@ def test_outputs_in_the_folder_itself_or_above_it_hide_no_session(small_folder, 
     assert again.n_skipped == 4 and [o.relpath for o in again.outcomes] == names
 
 
+@pytest.mark.parametrize("same", [False, True])
+def test_a_session_beside_a_folder_of_its_name_is_refused(tmp_path, same):
+    """S01.h5's outputs replace the folder S01 as a whole: S01/S01.h5 must not be in it."""
+    root = tmp_path / "in"
+    write_small_session(root / "S01.h5", subject_id="S01")
+    write_small_session(root / "S01" / "S01.h5", subject_id="S01b")
+    out = root if same else tmp_path / "out"
+    with pytest.raises(ParameterError, match=r"S01.h5's output folder S01 would hold "
+                                             r"S01/S01.h5's"):
+        find_sessions(root, out)
+
+
 def test_find_sessions_errors(tmp_path):
     with pytest.raises(ParameterError, match="no such folder"):
         find_sessions(tmp_path / "nope", tmp_path / "out")

@@ -80,6 +80,20 @@ def find_sessions(
             raise ParameterError(f"{seen[task.output_dir]} and {task.relpath} would share the "
                                  f"output folder {task.output_dir.name}; rename one", path=folder)
         seen[task.output_dir] = task.relpath
+    # An output folder is replaced as a whole: none may hold another session's outputs or
+    # another session (a.h5 beside a folder a/ of sessions, with the outputs beside them).
+    for task in tasks:
+        for inner in (task.output_dir, task.path):
+            for parent in inner.parents:
+                owner = seen.get(parent)
+                if owner is not None and owner != task.relpath:
+                    what = "outputs" if inner == task.output_dir else "file"
+                    raise ParameterError(
+                        f"{owner}'s output folder {parent.relative_to(out_dir).as_posix()} "
+                        f"would hold {task.relpath}'s {what}; rename one, or give --out a "
+                        "folder of its own", path=folder)
+                if parent in (out_dir, folder):
+                    break
     return tasks
 
 
