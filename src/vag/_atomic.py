@@ -25,6 +25,16 @@ _OWNED = re.compile(r"(?P<host>[A-Za-z0-9-]+)~(?P<pid>[0-9]+)\.[^.]+\.(?P<kind>t
                     r"(?:\.[A-Za-z0-9]+)?")
 
 
+def target_of(path: str | os.PathLike[str]) -> Path | None:
+    """The target that temporary `path` (``.NAME.HOST~PID.RANDOM.tmp``) stands for."""
+    path = Path(path)
+    parts = path.name.split(".")
+    for i in range(2, len(parts)):
+        if _OWNED.fullmatch(".".join(parts[i:])):
+            return path.with_name(".".join(parts[1:i]))
+    return None
+
+
 def _host() -> str:
     return re.sub(r"[^A-Za-z0-9-]", "-", socket.gethostname()) or "host"
 

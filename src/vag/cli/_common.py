@@ -71,6 +71,13 @@ def handle_errors(func: F) -> F:
         except KeyboardInterrupt:
             err("interrupted")
             raise typer.Exit(130) from None
+        except OSError as exc:
+            # The system refused (no permission, disk full, not a folder): the user's to
+            # fix, named by the path the user gave, not a temporary name beside it.
+            if STATE["debug"]:
+                raise
+            err(_os_error_text(exc))
+            raise typer.Exit(1) from None
         except Exception as exc:
             if STATE["debug"]:
                 raise
@@ -81,6 +88,15 @@ def handle_errors(func: F) -> F:
     return wrapper  # type: ignore[return-value]
 
 
+def _os_error_text(exc: OSError) -> str:
+    from vag._atomic import target_of
+
+    reason = exc.strerror or " ".join(str(exc).split()) or type(exc).__name__
+    if not exc.filename:
+        return reason
+    return f"{target_of(exc.filename) or Path(exc.filename)}: {reason}"
+
+
 def get_config(config: Path | None, overrides: list[str] | None) -> Config:
     """The effective config of a command's ``--config`` and ``--set`` options."""
     from vag.config import load_config
@@ -89,8 +105,27 @@ def get_config(config: Path | None, overrides: list[str] | None) -> Config:
 
 
 def json_text(data: Any, *, sort_keys: bool = False) -> str:
-    """`data` as indented JSON text (numpy values and paths allowed), ending in a newline."""
-    return json.dumps(data, indent=2, sort_keys=sort_keys, default=_json_default) + "\n"
+    """`data` as indented JSON text (numpy values and paths allowed), ending in a newline.
+
+    Infinite and NaN numbers become null: JSON has no such values (Python would write
+    ``Infinity``, which other JSON readers refuse).
+    """
+    return json.dumps(_finite(data), indent=2, sort_keys=sort_keys, default=_json_default,
+                      allow_nan=False) + "\n"
+
+
+def _finite(obj: Any) -> Any:
+    import numpy as np
+
+    if isinstance(obj, float | np.floating):
+        return float(obj) if np.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {key: _finite(value) for key, value in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite(value) for value in obj]
+    if isinstance(obj, np.ndarray):
+        return _finite(obj.tolist())
+    return obj
 
 
 def print_json(data: Any) -> None:

@@ -1,0 +1,47 @@
+"""What every command does when the system refuses (one line, exit 1), and JSON output."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from vag.cli._common import _os_error_text, json_text
+from vag.cli.main import app
+
+runner = CliRunner()
+
+
+@pytest.mark.parametrize("command", [
+    ["simulate", "session", "--out", "{bad}/s.h5", "--motions", "1", "--mic-rate", "8000"],
+    ["simulate", "cohort", "--out", "{bad}/co", "--subjects", "1"],
+    ["model", "simulate", "--out", "{bad}/m", "--duration", "0.01"],
+    ["model", "bifurcation", "--sweep", "xi=0.1:0.5:3", "--out", "{bad}/sw"],
+])
+def test_an_output_the_system_refuses_is_one_line_naming_it(tmp_path, command):
+    blocker = tmp_path / "file.txt"  # a path below a file: refused even for root
+    blocker.write_text("x")
+    args = [a.replace("{bad}", str(blocker)) for a in command]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 1, res.output
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"vag: error: {blocker}"), lines
+    # mkdir says "File exists" for a file on the way, open() "Not a directory".
+    assert lines[0].endswith(("Not a directory", "File exists")), lines[0]
+
+
+def test_a_temporary_name_in_an_error_is_shown_as_its_target(tmp_path):
+    temp = tmp_path / ".x.h5.some-host~4242.k3j_9x2a.tmp.h5"
+    exc = PermissionError(13, "Permission denied", str(temp))
+    assert _os_error_text(exc) == f"{tmp_path / 'x.h5'}: Permission denied"
+    assert _os_error_text(OSError(28, "No space left on device")) == "No space left on device"
+
+
+def test_json_has_no_infinity_or_nan():
+    text = json_text({"a": math.inf, "b": [np.float64("nan"), 1.5], "c": np.array([np.inf]),
+                      "d": (np.float32(2.0),)})
+    assert json.loads(text) == {"a": None, "b": [None, 1.5], "c": [None], "d": [2.0]}
+    assert "Infinity" not in text and "NaN" not in text
