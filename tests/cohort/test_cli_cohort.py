@@ -170,3 +170,19 @@ def test_cohort_with_nobody_crepitus_says_why_tests_are_missing(tmp_path):
     assert res.exit_code == 0, res.output
     assert "chi-square: not computed (no subject has crepitus)" in res.stdout
     assert "1 subject(s) of unknown age left out" in res.stderr
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("subject_id,age_years,crepitus\nA,25,1\nB,3", "line 3: 2 fields, expected 3 (a cut or "
+     "hand-edited table?)"),
+    ("subject_id,age_years,crepitus\nA,25,1\nB,forty,0\n", "line 3: age_years value 'forty' "
+     "is not a number"),
+    ("", "empty cohort table (no header line)"),
+])
+def test_a_cut_or_garbled_cohort_csv_is_one_error(tmp_path, text, message):
+    out = tmp_path / "hand"
+    out.mkdir()
+    (out / "cohort.csv").write_text(text)
+    res = runner.invoke(app, ["cohort", str(out), "--no-report"])
+    assert res.exit_code == 1
+    assert res.stderr.strip() == f"vag: error: {out / 'cohort.csv'}: {message}"

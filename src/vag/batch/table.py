@@ -119,18 +119,41 @@ def parse_bool(value: Any, column: str = "value") -> Any:
     raise ParameterError(f"{column} value {value!r} is not true/false")
 
 
+def _check_fields(path: Path) -> None:
+    """Every line of a CSV table has the header's number of fields (a cut file does not)."""
+    with open(path, newline="", encoding="utf-8") as fh:
+        reader = csv.reader(fh)
+        header = next(reader, None)
+        if not header:
+            raise ParameterError("empty cohort table (no header line)", path=path)
+        for row in reader:
+            if row and len(row) != len(header):
+                raise ParameterError(f"line {reader.line_num}: {len(row)} fields, expected "
+                                     f"{len(header)} (a cut or hand-edited table?)", path=path)
+
+
 def read_cohort_table(path: str | os.PathLike[str]) -> pd.DataFrame:
     """Read a cohort.csv back with the dtypes `cohort_table` gives.
 
     Raises
     ------
     ParameterError
-        Naming the file, for a yes/no column (``crepitus``, ``has_goniometer``) holding
-        something else.
+        Naming the file: for a line with more or fewer fields than the header (a table
+        cut short), an ``age_years`` that is not a number, or a yes/no column
+        (``crepitus``, ``has_goniometer``) holding something else.
     """
+    _check_fields(Path(path))
     df = pd.read_csv(path, dtype={"subject_id": str, "session_file": str, "output_dir": str,
                                   "sex": str, "knee": str, "group": str}
                      | dict.fromkeys(_BOOL_COLUMNS, str))
+    if "age_years" in df and not pd.api.types.is_numeric_dtype(df["age_years"]):
+        ages = pd.to_numeric(df["age_years"], errors="coerce")
+        bad = ages.isna() & df["age_years"].notna()
+        if bad.any():
+            row = int(np.flatnonzero(bad.to_numpy())[0])
+            raise ParameterError(f"line {row + 2}: age_years value "
+                                 f"{df['age_years'].iloc[row]!r} is not a number", path=path)
+        df["age_years"] = ages
     for col in _BOOL_COLUMNS:
         if col in df:
             try:
