@@ -40,6 +40,30 @@ def test_bifurcation_xi_and_set():
         human.stdout)
 
 
+@pytest.mark.parametrize(("xi", "message"), [
+    ("1e308", "--xi: key model.damping_ratio = 1e+308: Input should be less than or equal "
+              "to 5"),
+    ("-1", "--xi: key model.damping_ratio = -1.0: Input should be greater than or equal "
+           "to 0"),
+    ("nan", "--xi: key model.damping_ratio = nan:"),
+])
+def test_bifurcation_xi_has_the_config_limits(xi, message):
+    res = run("model", "bifurcation", "--xi", xi)
+    assert res.exit_code == 1
+    assert res.stderr.startswith(f"vag: error: {message}")
+    assert len(res.stderr.strip().splitlines()) == 1
+    refused = run("model", "bifurcation", "--set", f"model.damping_ratio={xi}")
+    assert refused.exit_code == 1
+
+
+def test_bifurcation_xi_is_recorded_as_the_config():
+    by_xi = json.loads(run("model", "bifurcation", "--xi", "5", "--json").stdout)
+    by_set = json.loads(run("model", "bifurcation", "--set", "model.damping_ratio=5",
+                            "--json").stdout)
+    assert by_xi == by_set   # the upper limit is accepted, and the hash records it
+    assert by_xi["critical_sliding_velocity_mm_s"] == 0.0   # over-damped: no stick-slip
+
+
 def test_bifurcation_sweep(tmp_path):
     out = tmp_path / "bif"
     res = run("model", "bifurcation", "--sweep", "xi=0.1:0.5:41", "--sweep",
@@ -102,11 +126,53 @@ def test_simulate_stribeck(tmp_path):
     assert json.loads(res.stdout)["runs"][0]["regime"] == "stick-slip"
 
 
-def test_simulate_errors(tmp_path):
-    res = run("model", "simulate", "--velocity-mm-s", "0", "--out", str(tmp_path))
-    assert res.exit_code == 1 and "belt velocity must be positive" in res.stderr
-    res = run("model", "simulate", "--duration", "0", "--out", str(tmp_path))
-    assert res.exit_code == 1 and "duration must be positive" in res.stderr
+@pytest.mark.parametrize(("args", "message"), [
+    (["--velocity-mm-s", "0"], "belt velocity must be positive, got 0 mm/s"),
+    (["--duration", "0"], "duration must be positive, got 0.0 s"),
+    (["--duration", "0.01", "--rate-hz", "1"],
+     "duration 0.01 s at rate 1 Hz gives 1 sample per trajectory; need 2 to 20000000"),
+    (["--duration", "1e6"],
+     "duration 1e+06 s at rate 20000 Hz gives 2e+10 samples per trajectory; need 2 to "
+     "20000000"),
+    (["--duration", "1e5", "--rate-hz", "1"],
+     "duration 100000 s is 2.19e+07 natural periods (at 219.4 Hz); the limit is 100000 "
+     "periods (455.8 s)"),
+])
+def test_simulate_errors(args, message, tmp_path):
+    res = run("model", "simulate", *args, "--out", str(tmp_path / "m"))
+    assert res.exit_code == 1
+    assert res.stderr.strip() == f"vag: error: {message}"
+    assert not (tmp_path / "m").exists()
+
+
+def test_simulate_help_states_the_duration_check():
+    res = run("model", "simulate", "--help")
+    assert "Simulated time, s (> 0)." in res.stdout
+    assert "x>=0.0" not in res.stdout   # 0 is refused, so the help must not allow it
+
+
+def test_simulate_before_any_breakaway(tmp_path):
+    res = run("model", "simulate", "--duration", "0.01", "--out", str(tmp_path), "--json")
+    assert res.exit_code == 0, res.output
+    slow, fast = json.loads(res.stdout)["runs"]
+    assert json.loads((tmp_path / "summary.json").read_text())["runs"] == [slow, fast]
+    assert slow["regime"] == "stick-slip" and slow["n_cycles"] == 0   # predicted
+    assert slow["amplitude_m"] is None
+    assert slow["amplitude_note"] == ("no break-away within 0.01 s; the mass is still "
+                                      "stuck on the belt, so there is no oscillation to "
+                                      "measure")
+    # 8.7 mm/s breaks away at 9.06 ms: under one damped period (4.73 ms) of slip
+    assert fast["n_cycles"] == 1 and fast["amplitude_m"] is None
+    assert fast["amplitude_note"] == ("the run ends 0.000939 s after the first break-away, "
+                                      "less than one cycle of 0.00473 s")
+    lines = run("model", "simulate", "--duration", "0.01", "--out", str(tmp_path)
+                ).stdout.splitlines()
+    assert lines[0].startswith("5 mm/s: stick-slip predicted (critical velocity 5.844 "
+                               "mm/s), period 6.921 ms, no amplitude (no break-away "
+                               "within 0.01 s;")
+    assert lines[1].startswith("8.7 mm/s: steady-sliding, 1 break-away, no amplitude "
+                               "(the run ends")
+    assert not any(" um" in line for line in lines[:2])   # no ramp as an amplitude
 
 
 def test_contact_force_json():

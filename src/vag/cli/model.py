@@ -16,7 +16,7 @@ from vag.cli._common import (
     json_text,
     print_json,
 )
-from vag.errors import ParameterError
+from vag.errors import ConfigError, ParameterError
 
 model_app = typer.Typer(
     help="The paper's stick-slip model: critical velocity, Figure 3, contact force, "
@@ -69,7 +69,8 @@ def _parse_sweep(specs: list[str]) -> dict[str, Any]:
 @handle_errors
 def bifurcation(
     xi: Annotated[float | None, typer.Option("--xi", help="Damping ratio (overrides "
-                                             "model.damping_ratio).", min=0.0)] = None,
+                                             "model.damping_ratio, within its limits)."
+                                             )] = None,
     sweep: Annotated[list[str] | None, typer.Option(
         "--sweep", help="Sweep, e.g. xi=0.1:0.5:41 (and dmu=0.001:0.01:41 for the map's "
         "mu_s - mu_d axis); needs --out.", metavar="NAME=START:STOP:N")] = None,
@@ -84,9 +85,12 @@ def bifurcation(
     from vag.model.bifurcation import critical_velocity_m_s, critical_velocity_ratio
 
     cfg = get_config(config, set_)
+    if xi is not None:   # the config's limits, so --xi and --set agree
+        try:
+            cfg = cfg.replace("model", damping_ratio=xi)
+        except ConfigError as exc:
+            raise ConfigError(str(exc).removeprefix("replace(): "), path="--xi") from None
     params = ModelParams.from_config(cfg.model)
-    if xi is not None:
-        params = params.replace(damping_ratio=xi)
     constant = params.friction_law == "constant"
     # once: for the Stribeck law each call is a bisection on simulation
     vc_mm_s = critical_velocity_m_s(params) * 1e3
@@ -185,8 +189,8 @@ def simulate(
     velocity_mm_s: Annotated[list[float] | None, typer.Option(
         "--velocity-mm-s", help="Belt (sliding) velocity, mm/s (repeatable; default 5 and "
         "8.7, the paper's Figure 3).")] = None,
-    duration: Annotated[float, typer.Option("--duration", help="Simulated time, s.",
-                                            min=0.0)] = 0.1,
+    duration: Annotated[float, typer.Option("--duration", help="Simulated time, s (> 0).")
+                        ] = 0.1,
     rate_hz: Annotated[float, typer.Option("--rate-hz", help="Sampling rate of the "
                                            "trajectories in the CSV, Hz.", min=1.0)] = 20000.0,
     config: ConfigOption = None,
@@ -227,9 +231,15 @@ def simulate(
         print_json(summary)
         return
     for r in runs:
+        if r.n_cycles:
+            regime = f"{r.regime}, {r.n_cycles} break-away{'' if r.n_cycles == 1 else 's'}"
+        else:   # nothing happened yet: the regime is only the bifurcation's prediction
+            regime = (f"{r.regime} predicted (critical velocity "
+                      f"{summary['critical_sliding_velocity_mm_s']:.4g} mm/s)")
         period = "" if r.period_s is None else f", period {r.period_s * 1e3:.3f} ms"
-        typer.echo(f"{r.velocity_m_s * 1e3:g} mm/s: {r.regime}, {r.n_cycles} break-aways"
-                   f"{period}, amplitude {r.amplitude_m * 1e6:.3g} um")
+        amplitude = (f"no amplitude ({r.amplitude_note})" if r.amplitude_m is None
+                     else f"amplitude {r.amplitude_m * 1e6:.3g} um")
+        typer.echo(f"{r.velocity_m_s * 1e3:g} mm/s: {regime}{period}, {amplitude}")
     typer.echo(f"wrote figure3.png, trajectories.csv, summary.json to {out}")
 
 
