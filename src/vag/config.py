@@ -31,7 +31,8 @@ DEFAULT_CONFIG_NAME = "default.toml"
 
 
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # No NaN or infinity: "nan" would pass no range check and say so confusingly.
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class ModelSection(_Section):
@@ -315,7 +316,7 @@ class Config(_Section):
         """A copy with some keys of one section changed (validated)."""
         data = self.to_dict()
         data[section].update(values)
-        return _validate(data, source="replace()")
+        return _validate(data, source=None)
 
 
 def config_sha256(data: Mapping[str, Any]) -> str:
@@ -355,7 +356,7 @@ def _merge(base: dict[str, Any], layer: Mapping[str, Any], *, source: str) -> di
     return merged
 
 
-def _validate(data: Mapping[str, Any], *, source: str) -> Config:
+def _validate(data: Mapping[str, Any], *, source: str | None) -> Config:
     try:
         return Config.model_validate(data)
     except ValidationError as exc:

@@ -143,3 +143,15 @@ def test_with_overrides_is_load_configs_set_on_any_config():
         with_overrides(base, ["model.dampin_ratio=0.3"])
     with pytest.raises(ConfigError, match=r"--set model.damping_ratio.*greater than"):
         with_overrides(base, ["model.damping_ratio=-1"])
+
+
+def test_nan_and_infinity_are_refused_as_such_and_replace_has_no_prefix():
+    with pytest.raises(ConfigError, match=r"^--set model.damping_ratio: key "
+                                          r"model.damping_ratio = nan: Input should be a "
+                                          r"finite number$"):
+        load_config(overrides=["model.damping_ratio=nan"])
+    with pytest.raises(ConfigError, match="finite number"):
+        load_config(overrides=["detect.threshold_sigma=inf"])
+    with pytest.raises(ConfigError, match=r"^key simulate.snr_db = -100.0: Input should be "
+                                          r"greater than or equal to"):
+        load_config().replace("simulate", snr_db=-100.0)
