@@ -96,3 +96,16 @@ def test_batch_cli_usage_errors(tmp_path):
                               "--pipeline", "nope"])
     assert res.exit_code == 1 and "nope" in res.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_batch_with_an_unknown_detection_method_fails_once_before_any_session(tmp_path):
+    folder = tmp_path / "in"
+    for i in range(3):
+        write_small_session(folder / f"S0{i}.h5", subject_id=f"S0{i}")
+    out = tmp_path / "o"
+    res = runner.invoke(app, ["batch", str(folder), "--out", str(out), "-j", "1",
+                              "--no-report", "--set", "detect.method=foo"])
+    assert res.exit_code == 1
+    assert res.stderr.strip() == ("vag: error: key detect.method = 'foo': unknown detection "
+                                  "method (known: envelope, matched)")
+    assert not (out / "failures.csv").exists() and not (out / "cohort.csv").exists()

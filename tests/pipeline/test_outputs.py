@@ -141,6 +141,8 @@ def test_cli_default_out_dir_and_warnings(tmp_path):
 
 @pytest.mark.parametrize(("args", "code", "message"), [
     (["--pipeline", "nope"], 1, "unknown pipeline 'nope'"),
+    (["--set", "detect.method=foo"], 1, "vag: error: key detect.method = 'foo': unknown "
+     "detection method (known: envelope, matched)"),
     (["--set", "segment.min_velocity_deg_s=-1"], 1, "segment.min_velocity_deg_s"),
     (["--set", "features.nope=1"], 1, "unknown key features.nope"),
 ])

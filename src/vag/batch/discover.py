@@ -134,7 +134,9 @@ def processing_hash(config: Config, pipeline: str | os.PathLike[str]) -> tuple[s
     from vag.pipeline import load_pipeline
 
     definition = load_pipeline(pipeline)
-    return definition.processing_sha256(definition.apply(config)), definition.name
+    applied = definition.apply(config)
+    definition.check_methods(applied)  # a bad method fails the batch once, not per session
+    return definition.processing_sha256(applied), definition.name
 
 
 def read_summary(output_dir: Path) -> dict | None:

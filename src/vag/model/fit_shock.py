@@ -249,7 +249,8 @@ def fit_shock_session(path: Any, *, start_s: float, end_s: float, mass_kg: float
     from vag.io import read_session
 
     if not (math.isfinite(start_s) and math.isfinite(end_s) and end_s > start_s):
-        raise ParameterError(f"need start < end, got --start {start_s} --end {end_s}")
+        raise ParameterError(f"need start < end, got --start {start_s} --end {end_s}",
+                             path=path)
     with read_session(path) as session:
         mic = session.mic
         i0 = max(0, math.floor((start_s - mic.starting_time) * mic.rate))

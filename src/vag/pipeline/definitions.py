@@ -84,6 +84,19 @@ class PipelineDefinition:
                                       path=self.source) from None
         return config
 
+    def check_methods(self, config: Config) -> None:
+        """Raise `ConfigError` when the config names a method vag does not have.
+
+        The definition's own methods are checked when it is read; the detector can also
+        come from ``[detect] method`` (``--set detect.method=...``), checked here, before
+        any session is opened.
+        """
+        if self.stages["detect"].method is None:
+            known = stage_methods("detect")
+            if config.detect.method not in known:
+                raise ConfigError(f"key detect.method = {config.detect.method!r}: unknown "
+                                  f"detection method (known: {', '.join(known)})")
+
     def processing_sha256(self, config: Config) -> str:
         """Hash of all that shapes a session's outputs when this definition runs `config`.
 

@@ -19,7 +19,7 @@ import pandas as pd
 from vag import __version__
 from vag._hashing import file_sha256
 from vag.config import Config
-from vag.errors import CalibrationError, ParameterError, VagError
+from vag.errors import CalibrationError, ConfigError, ParameterError, VagError
 from vag.io import Stream, read_session
 from vag.pipeline import (
     calibrate,
@@ -205,8 +205,8 @@ def process_session(
     try:
         return _process_session(path, config=config, pipeline=pipeline)
     except VagError as exc:
-        if exc.path is not None:
-            raise
+        if exc.path is not None or isinstance(exc, ConfigError):
+            raise  # a config's error is not the session's
         # A stage's error (a flat goniometer, an absurd rate) names the session it came from.
         raise type(exc)(str(exc), path=path) from None
 
@@ -215,6 +215,7 @@ def _process_session(path: str | Path, *, config: Config,
                      pipeline: str | Path | PipelineDefinition) -> ProcessResult:
     definition = pipeline if isinstance(pipeline, PipelineDefinition) else load_pipeline(pipeline)
     config = definition.apply(config)
+    definition.check_methods(config)
     methods = definition.methods(config)
     warnings: list[str] = []
     with read_session(path) as session:
