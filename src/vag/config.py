@@ -150,6 +150,16 @@ class FeaturesSection(_Section):
     high_band_hz: tuple[float, float]
     welch_segment_s: float = Field(gt=0)
 
+    @model_validator(mode="after")
+    def _bands(self) -> FeaturesSection:
+        for name in ("low_band_hz", "high_band_hz"):
+            lo, hi = getattr(self, name)
+            if not 0 <= lo < hi:
+                raise ValueError(f"{name} must be two frequencies 0 <= low < high, Hz")
+        if self.low_band_hz == self.high_band_hz:
+            raise ValueError("low_band_hz and high_band_hz are the same band")
+        return self
+
 
 class IntegritySection(_Section):
     """Checks of the recording itself: gaps, a clipped mic, streams that disagree."""

@@ -155,3 +155,13 @@ def test_nan_and_infinity_are_refused_as_such_and_replace_has_no_prefix():
     with pytest.raises(ConfigError, match=r"^key simulate.snr_db = -100.0: Input should be "
                                           r"greater than or equal to"):
         load_config().replace("simulate", snr_db=-100.0)
+
+
+def test_feature_bands_are_validated():
+    for sets, message in [
+        (["features.low_band_hz=[300, 100]"], "low_band_hz must be two frequencies"),
+        (["features.high_band_hz=[-1, 100]"], "high_band_hz must be two frequencies"),
+        (["features.low_band_hz=[250, 450]"], "the same band"),
+    ]:
+        with pytest.raises(ConfigError, match=message):
+            load_config(overrides=sets)

@@ -78,3 +78,44 @@ def test_errors():
         motion_features(np.zeros(10), FS, method="mfcc")
     with pytest.raises(ParameterError, match="sampling_rate must be > 0 Hz"):
         motion_features(np.zeros(10), 0.0)
+
+
+def test_band_power_columns_are_named_after_their_bands():
+    settings = FeatureSettings(low_band_hz=(20.0, 100.0), high_band_hz=(100.0, 262.5))
+    assert settings.names == ("vms", "r4", "power_20_100_hz", "power_100_262.5_hz", "rms",
+                              "spectral_centroid_hz")
+    assert FEATURE_NAMES == FeatureSettings().names
+    t = np.arange(int(2 * FS)) / FS
+    f = motion_features(3.0 * np.sin(2 * np.pi * 60.0 * t), FS, settings=settings)
+    assert set(f) == set(settings.names)
+    assert f["power_20_100_hz"] == pytest.approx(4.5, rel=0.01)
+    for low, high, message in [((300.0, 100.0), (250.0, 450.0), "low_band_hz must be"),
+                               ((-5.0, 100.0), (250.0, 450.0), "low_band_hz must be"),
+                               ((50.0, 250.0), (50.0, 250.0), "the same band")]:
+        with pytest.raises(ParameterError, match=message):
+            FeatureSettings(low_band_hz=low, high_band_hz=high)
+
+
+def test_a_session_with_other_bands_gets_their_columns_and_a_nyquist_warning(tmp_path):
+    import importlib.util
+    from pathlib import Path
+
+    from vag.config import load_config
+    from vag.pipeline import process_session
+
+    spec = importlib.util.spec_from_file_location(
+        "feature_sessions", Path(__file__).parent / "_sessions.py")
+    sessions = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(sessions)
+    path = tmp_path / "s.h5"
+    sessions.make_session(path, speeds=(5.0, 20.0))
+    config = load_config(overrides=["features.low_band_hz=[20, 100]",
+                                    "features.high_band_hz=[100, 1e6]"])
+    result = process_session(path, config=config)
+    columns = list(result.motions.columns)
+    assert "power_20_100_hz" in columns and "power_100_1e+06_hz" in columns
+    assert "power_50_250_hz" not in columns
+    assert result.motions["power_100_1e+06_hz"].isna().all()
+    assert result.motions["power_20_100_hz"].notna().all()
+    assert any("reaches above the mic's Nyquist frequency" in w
+               for w in result.summary["warnings"])

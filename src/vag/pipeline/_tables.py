@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -16,12 +17,15 @@ from vag.pipeline.features import FEATURE_NAMES
 from vag.pipeline.kinematics import sliding_velocity_mm_s
 from vag.pipeline.segment import Motions
 
-#: motions.csv columns, in order (the features follow).
-MOTION_COLUMNS = (
+#: motions.csv columns before the features, in order.
+BASE_MOTION_COLUMNS = (
     "motion", "direction", "t_start_s", "t_end_s", "duration_s", "angle_start_deg",
     "angle_end_deg", "mean_angular_velocity_deg_s", "velocity_cv",
     "mean_sliding_velocity_mm_s", "n_cycles", "crepitus", "predicted_stick_slip",
-    "agreement", "flags", *FEATURE_NAMES)
+    "agreement", "flags")
+#: motions.csv columns, in order, with the default feature bands (other bands give the
+#: band powers other names: `vag.pipeline.features.FeatureSettings.names`).
+MOTION_COLUMNS = (*BASE_MOTION_COLUMNS, *FEATURE_NAMES)
 #: events.csv columns, in order.
 EVENT_COLUMNS = ("event", "time_s", "amplitude", "motion", "burst")
 
@@ -32,8 +36,9 @@ def motion_of_events(times_s: np.ndarray, motions: Motions) -> np.ndarray:
 
 
 def motions_frame(motions: Motions, counts: Any, predicted: np.ndarray,
-                  feats: pd.DataFrame | None, *, radius_mm: float) -> pd.DataFrame:
-    """The motions.csv table (columns `MOTION_COLUMNS`)."""
+                  feats: pd.DataFrame | None, *, radius_mm: float,
+                  feature_names: Sequence[str] = FEATURE_NAMES) -> pd.DataFrame:
+    """The motions.csv table (`BASE_MOTION_COLUMNS`, then `feature_names`)."""
     n = len(motions)
     crepitus = np.asarray(getattr(counts, "crepitus", np.zeros(n, bool)), dtype=bool)[:n]
     n_cycles = np.asarray(getattr(counts, "n_cycles", np.zeros(n, int)), dtype=int)[:n]
@@ -55,13 +60,13 @@ def motions_frame(motions: Motions, counts: Any, predicted: np.ndarray,
         "agreement": crepitus == np.asarray(predicted, dtype=bool),
         "flags": [";".join(f) for f in motions.flags] if n else [],
     })
-    for name in FEATURE_NAMES:
+    for name in feature_names:
         df[name] = feats[name].to_numpy() if feats is not None and n else np.full(n, np.nan)
     extra = []
     if hasattr(counts, "n_lasting_cycles"):  # cycles after the motion's start transient
         df["n_lasting_cycles"] = np.asarray(counts.n_lasting_cycles, dtype=int)[:n]
         extra.append("n_lasting_cycles")
-    return df[[*MOTION_COLUMNS, *extra]]
+    return df[[*BASE_MOTION_COLUMNS, *feature_names, *extra]]
 
 
 def events_frame(events: Any, motions: Motions) -> pd.DataFrame:

@@ -8,7 +8,9 @@ its mean, in mic units (u):
   values MS_i = mean(x^2) over consecutive windows of ``vms_window_s``;
 - ``r4`` (u): mean of the four largest values of x minus mean of the four smallest;
 - ``power_50_250_hz`` and ``power_250_450_hz`` (u^2): the Welch power spectral density
-  (Hann segments of ``welch_segment_s``, 50 % overlap, one-sided) integrated over the band;
+  (Hann segments of ``welch_segment_s``, 50 % overlap, one-sided) integrated over the band
+  (``low_band_hz``, ``high_band_hz``; each column is named after its band, so other bands
+  give other names, e.g. ``power_20_100_hz``);
 - ``rms`` (u): sqrt(mean(x^2));
 - ``spectral_centroid_hz``: sum f P(f) / sum P(f) over the Welch spectrum above 0 Hz.
 
@@ -30,10 +32,6 @@ from scipy import signal
 
 from vag.errors import ParameterError, check_option
 
-#: Feature names, in the order of the motions.csv columns.
-FEATURE_NAMES = ("vms", "r4", "power_50_250_hz", "power_250_450_hz", "rms",
-                 "spectral_centroid_hz")
-
 
 @dataclass(frozen=True)
 class FeatureSettings:
@@ -43,6 +41,30 @@ class FeatureSettings:
     low_band_hz: tuple[float, float] = (50.0, 250.0)
     high_band_hz: tuple[float, float] = (250.0, 450.0)
     welch_segment_s: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in ("low_band_hz", "high_band_hz"):
+            lo, hi = getattr(self, name)
+            if not (0 <= lo < hi < float("inf")):
+                raise ParameterError(f"{name} must be two frequencies 0 <= low < high, "
+                                     f"is {[lo, hi]}")
+        if tuple(self.low_band_hz) == tuple(self.high_band_hz):
+            raise ParameterError("low_band_hz and high_band_hz are the same band")
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The feature names, in the order of the motions.csv columns."""
+        return ("vms", "r4", band_power_name(self.low_band_hz),
+                band_power_name(self.high_band_hz), "rms", "spectral_centroid_hz")
+
+
+def band_power_name(band: tuple[float, float]) -> str:
+    """``power_50_250_hz`` for the band 50-250 Hz."""
+    return f"power_{band[0]:g}_{band[1]:g}_hz"
+
+
+#: Feature names with the default bands (`FeatureSettings.names` gives them for others).
+FEATURE_NAMES = FeatureSettings().names
 
 
 #: Welch segments transformed per FFT call (bounds the temporary memory).
@@ -180,7 +202,7 @@ class MotionFeatures:
 
     def result(self) -> dict[str, float]:
         """The features (NaN for an empty window)."""
-        nan = dict.fromkeys(FEATURE_NAMES, float("nan"))
+        nan = dict.fromkeys(self.s.names, float("nan"))
         if self._n == 0:
             return nan
         mean = self._sum / self._n
@@ -206,8 +228,8 @@ class MotionFeatures:
                 psd[:] = 0.0
             freqs = np.fft.rfftfreq(self.nperseg, 1.0 / self.fs)
             df = self.fs / self.nperseg
-            for name, (lo, hi) in (("power_50_250_hz", self.s.low_band_hz),
-                                   ("power_250_450_hz", self.s.high_band_hz)):
+            for lo, hi in (self.s.low_band_hz, self.s.high_band_hz):
+                name = band_power_name((lo, hi))
                 band = (freqs >= lo) & (freqs < hi)
                 out[name] = float(psd[band].sum() * df) if hi <= self.fs / 2 else float("nan")
             pos = freqs > 0
@@ -240,7 +262,7 @@ def motion_features(
     Returns
     -------
     dict
-        One float per name of `FEATURE_NAMES` (NaN for an empty window; a band above the
+        One float per name of ``settings.names`` (NaN for an empty window; a band above the
         Nyquist frequency is NaN; a silent or constant window gives zeros and a NaN
         centroid).
     """

@@ -142,13 +142,17 @@ def _flag_intervals(motions: segment.Motions, gaps: tuple[integrity.Gap, ...],
     return motions.with_flag(np.array(hit), flag)
 
 
+def _feature_settings(config: Config) -> features.FeatureSettings:
+    cfg = config.features
+    return features.FeatureSettings(cfg.vms_window_s, tuple(cfg.low_band_hz),
+                                    tuple(cfg.high_band_hz), cfg.welch_segment_s)
+
+
 def mic_pass(mic: Stream, motions: segment.Motions, config: Config, *, with_features: bool
              ) -> tuple[dict[str, np.ndarray], pd.DataFrame | None, tuple[integrity.Gap, ...],
                         float]:
     """One chunked pass over the mic: trace envelope, features, gaps, clipped fraction."""
-    cfg = config.features
-    settings = features.FeatureSettings(cfg.vms_window_s, tuple(cfg.low_band_hz),
-                                        tuple(cfg.high_band_hz), cfg.welch_segment_s)
+    settings = _feature_settings(config)
     i0 = np.clip(np.round((motions.start_s - mic.starting_time) * mic.rate), 0, mic.n_samples)
     i1 = np.clip(np.round((motions.end_s - mic.starting_time) * mic.rate) + 1, 0, mic.n_samples)
     i0, i1 = i0.astype(np.int64), np.maximum(i1.astype(np.int64), i0.astype(np.int64))
@@ -167,7 +171,7 @@ def mic_pass(mic: Stream, motions: segment.Motions, config: Config, *, with_feat
         if with_features:
             for k in np.flatnonzero((i0 < stop) & (i1 > start)):
                 accs[k].push(x[max(i0[k], start) - start:min(i1[k], stop) - start])
-    feats = (pd.DataFrame([a.result() for a in accs], columns=list(features.FEATURE_NAMES))
+    feats = (pd.DataFrame([a.result() for a in accs], columns=list(settings.names))
              if with_features else None)
     return (env.result(rate=mic.rate, starting_time=mic.starting_time), feats, gaps.result(),
             clips.fraction())
@@ -270,6 +274,13 @@ def _process_session(path: str | Path, *, config: Config,
         # 7. Statistical VAG features per motion.
         trace, feats, mic_gaps, clipped = mic_pass(
             session.mic, motions, config, with_features=methods["features"] is not None)
+        if feats is not None:
+            nyquist = session.mic.rate / 2
+            for lo, hi in (config.features.low_band_hz, config.features.high_band_hz):
+                if hi > nyquist:
+                    warnings.append(f"features: the band {lo:g}-{hi:g} Hz reaches above the "
+                                    f"mic's Nyquist frequency ({nyquist:g} Hz); its power "
+                                    "column is empty (NaN)")
         trace.update(burst_zoom(session.mic, events, config))
         # 8. Integrity: gaps in either stream, streams whose spans or clocks disagree.
         checked = integrity.check_streams(
@@ -279,6 +290,7 @@ def _process_session(path: str | Path, *, config: Config,
         warnings += checked.warnings
         motions = _flag_intervals(motions, checked.gaps, "gap")
         motions_df = motions_frame(motions, counts, predicted, feats,
+                                   feature_names=_feature_settings(config).names,
                                    radius_mm=config.model.sliding_radius_mm)
         events_df = events_frame(events, motions)
         summary = summary_dict(
