@@ -116,3 +116,12 @@ def test_broken_file_no_traceback_via_console_script(tmp_path):
     assert out.returncode == 1
     assert out.stderr.count("\n") == 1 and "Traceback" not in out.stderr
     assert "junk.h5" in out.stderr
+
+
+def test_info_says_unknown_for_a_missing_age(tmp_path):
+    path = contract_file(tmp_path / "s.h5")
+    with h5py.File(path, "a") as f:
+        f["subject"].attrs["age_years"] = float("nan")
+    result = runner.invoke(app, ["info", str(path)])
+    assert result.exit_code == 0, result.output
+    assert "subject LYON-03: age unknown, sex F" in result.output

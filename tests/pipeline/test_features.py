@@ -84,7 +84,7 @@ def test_band_power_columns_are_named_after_their_bands():
     settings = FeatureSettings(low_band_hz=(20.0, 100.0), high_band_hz=(100.0, 262.5))
     assert settings.names == ("vms", "r4", "power_20_100_hz", "power_100_262.5_hz", "rms",
                               "spectral_centroid_hz")
-    assert FEATURE_NAMES == FeatureSettings().names
+    assert FeatureSettings().names == FEATURE_NAMES
     t = np.arange(int(2 * FS)) / FS
     f = motion_features(3.0 * np.sin(2 * np.pi * 60.0 * t), FS, settings=settings)
     assert set(f) == set(settings.names)

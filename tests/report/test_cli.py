@@ -39,7 +39,12 @@ def test_report_with_overrides(outputs_factory):
 def test_report_errors_are_one_line(outputs_factory, tmp_path):
     result = runner.invoke(app, ["report", str(tmp_path / "missing")])
     assert result.exit_code == 1
-    assert result.output.strip().endswith("missing: not a folder (expected a `vag process` "
+    assert result.output.strip().endswith("missing: no such folder (expected a `vag process` "
+                                          "output folder)")
+    (tmp_path / "file.txt").write_text("x")
+    result = runner.invoke(app, ["report", str(tmp_path / "file.txt")])
+    assert result.exit_code == 1
+    assert result.output.strip().endswith("file.txt: not a folder (expected a `vag process` "
                                           "output folder)")
     out = outputs_factory()
     (out / "summary.json").write_text("{")

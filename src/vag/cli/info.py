@@ -78,7 +78,8 @@ def _print_human(d: dict[str, Any]) -> None:
     console = Console(highlight=False, width=None if sys.stdout.isatty() else 120)
     s = d["subject"]
     console.print(f"[bold]{d['path']}[/bold]  (vag session format {d['format_version']})")
-    console.print(f"subject {s['subject_id']}: age {_fmt(s['age_years'])} y, sex "
+    age = _fmt(s["age_years"])
+    console.print(f"subject {s['subject_id']}: age {'unknown' if age == '-' else age + ' y'}, sex "
                   f"{_fmt(s['sex'])}, knee {_fmt(s['knee'])}, group {_fmt(s['group'])}")
     if d["session_start_time"]:
         console.print(f"recorded {d['session_start_time']}")

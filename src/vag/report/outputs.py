@@ -80,6 +80,8 @@ def read_process_outputs(out_dir: str | Path) -> ProcessOutputs:
         contract; the message names the file.
     """
     out_dir = Path(out_dir)
+    if not out_dir.exists():
+        raise VagError("no such folder (expected a `vag process` output folder)", path=out_dir)
     if not out_dir.is_dir():
         raise VagError("not a folder (expected a `vag process` output folder)", path=out_dir)
     if not (out_dir / SUMMARY_FILE).exists() and (out_dir / "cohort.csv").exists():
