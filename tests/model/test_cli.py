@@ -203,6 +203,19 @@ def test_fit_shock_cli(tmp_path):
     assert data["damping_ratio"] == pytest.approx(xi, rel=1e-4)
     assert data["stiffness_n_per_m"] == pytest.approx(k, rel=1e-4)
     assert data["input_sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
+    assert data["warnings"] == [] and "warning" not in res.stderr
+    # The same ring-down in noise at ~5 dB: a fit, with a warning that says what it is worth.
+    noisy = tmp_path / "noisy.h5"
+    rng = np.random.default_rng(3)
+    write_session(noisy, subject=Subject(subject_id="S1"), mic=StreamData(
+        (s + 0.25 * rng.standard_normal(s.size)).astype(np.float32),
+        StreamInfo(rate=fs, unit="V")))
+    res = run("model", "fit-shock", str(noisy), "--start", "0.005", "--end", "0.04", "--json")
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    assert data["snr_db"] < 20 and len(data["warnings"]) == 1
+    assert "is below 20 dB: k and xi are uncertain" in data["warnings"][0]
+    assert res.stderr.startswith("vag: warning: SNR ")
     res = run("model", "fit-shock", str(path), "--start", "0.04", "--end", "0.01")
     assert res.exit_code == 1 and "need start < end" in res.stderr
     res = run("model", "fit-shock", str(tmp_path / "missing.h5"), "--start", "0", "--end", "1")

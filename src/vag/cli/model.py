@@ -269,6 +269,10 @@ def contact_force(
     typer.echo(f"  tibio-femoral reaction J = {res.tibiofemoral_force_n:.1f} N")
 
 
+#: Below this SNR the shock fit's k and xi err by more than ~2 % (docs/model.md).
+FIT_SHOCK_MIN_SNR_DB = 20.0
+
+
 @model_app.command("fit-shock")
 @handle_errors
 def fit_shock(
@@ -286,10 +290,18 @@ def fit_shock(
 
     cfg = get_config(config, set_)
     fit = fit_shock_session(session, start_s=start, end_s=end, mass_kg=cfg.model.mass_kg)
+    warnings = []
+    if not fit.snr_db >= FIT_SHOCK_MIN_SNR_DB:
+        warnings.append(f"SNR {fit.snr_db:.1f} dB is below {FIT_SHOCK_MIN_SNR_DB:g} dB: k and "
+                        "xi are uncertain by more than a few % (docs/model.md, Appendix B); "
+                        "the fit is meant for the ring-down of a deliberate shock, not for "
+                        "the slips of a stick-slip burst")
+    for note in warnings:
+        typer.echo(f"vag: warning: {note}", err=True)
     if as_json:
         from vag._hashing import file_sha256
 
-        print_json({**fit.to_dict(), "input": str(session),
+        print_json({**fit.to_dict(), "warnings": warnings, "input": str(session),
                     "input_sha256": file_sha256(session), "window_s": [start, end],
                     **_provenance(cfg)})
         return
