@@ -101,3 +101,12 @@ def test_help_lists_both_commands():
     result = runner.invoke(app, ["simulate", "--help"])
     assert result.exit_code == 0
     assert "session" in result.output and "cohort" in result.output
+
+
+def test_session_out_must_be_a_session_file_name(tmp_path):
+    out = tmp_path / "s.txt"
+    result = runner.invoke(app, ["simulate", "session", "--out", str(out)])
+    assert result.exit_code == 1
+    assert result.stderr.strip() == (f"vag: error: {out}: a session file ends in .h5 or "
+                                     ".hdf5 (vag batch looks for those)")
+    assert not out.exists()

@@ -17,6 +17,7 @@ from vag.cli._common import (
     handle_errors,
     print_json,
 )
+from vag.errors import ParameterError
 
 simulate_app = typer.Typer(
     help="Simulated hardware traces: session files of the seated knee-extension protocol "
@@ -104,6 +105,9 @@ def session(
     from vag.simulate import default_subject, preset_subject, simulate_session_summary
     from vag.simulate.subject import subject_for_age
 
+    if out.suffix.lower() not in (".h5", ".hdf5"):
+        raise ParameterError("a session file ends in .h5 or .hdf5 (vag batch looks for "
+                             "those)", path=out)
     cfg = get_config(config, set_)
     if seed is not None:
         cfg = cfg.replace("simulate", seed=seed)
