@@ -169,6 +169,26 @@ def test_velocity_figure_lines_and_points():
     assert "data's estimate, 90 % CI" in [t.get_text() for t in fig.legends[0].get_texts()]
 
 
+def test_velocity_figure_plots_the_cycles_the_crepitus_rule_counts():
+    motions = _motions([4.0, 6.0, 12.0], [400, 14, 12])
+    motions["n_lasting_cycles"] = [380, 2, 0]
+    motions["crepitus"] = [True, False, False]
+    fig = plot_velocity(motions, crepitus_min_cycles=5, crepitus_skip_s=0.5, **LINES)
+    ax = fig.axes[0]
+    points = np.concatenate([c.get_offsets() for c in ax.collections])
+    assert sorted(points[:, 1].tolist()) == [0.0, 2.0, 380.0]  # not 14 and 12 (ramp slips)
+    assert ax.get_ylabel() == "stick-slip cycles after the first 0.5 s"
+    assert 5.0 in [line.get_ydata()[0] for line in ax.get_lines()
+                   if line.get_ydata()[0] == line.get_ydata()[-1]]  # the threshold drawn
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "crepitus: ≥ 5 cycles after the first 0.5 s" in labels
+    # Without the column (older outputs): all cycles, and the rule in the legend only.
+    fig = plot_velocity(motions.drop(columns="n_lasting_cycles"), crepitus_min_cycles=5,
+                        crepitus_skip_s=0.5, **LINES)
+    assert fig.axes[0].get_ylabel() == "stick-slip cycles per upward motion"
+    assert_paper_ready(fig)
+
+
 def test_velocity_figure_without_estimate_or_motions():
     fig = plot_velocity(_motions([], []), **LINES)
     labels = [t.get_text() for t in fig.legends[0].get_texts()]

@@ -46,7 +46,8 @@ def plot_velocity(
         Cycles at and above which a motion counts as crepitus (a dotted line).
     crepitus_skip_s : float, optional
         When given, only cycles later than this after a motion's start count towards
-        `crepitus_min_cycles`; the rule is then stated in the legend instead of drawn.
+        `crepitus_min_cycles`: the y axis then shows those (column ``n_lasting_cycles``)
+        with the threshold line; without that column the rule is stated in the legend.
     estimate_deg_s : float, optional
         The data's bifurcation estimate, deg/s.
     estimate_ci_deg_s : (float or None, float or None)
@@ -59,7 +60,10 @@ def plot_velocity(
     matplotlib.figure.Figure
     """
     omega = motions["mean_angular_velocity_deg_s"].to_numpy(dtype=float)
-    cycles = motions["n_cycles"].to_numpy(dtype=float)
+    # With a start-up allowance the crepitus rule counts only the cycles after it: plot
+    # those (when the table has them), so that the threshold line applies to the points.
+    lasting = crepitus_skip_s is not None and "n_lasting_cycles" in motions.columns
+    cycles = motions["n_lasting_cycles" if lasting else "n_cycles"].to_numpy(dtype=float)
     crep = motions["crepitus"].to_numpy(dtype=bool)
     with report_style():
         fig = new_figure(FULL_WIDTH_IN, 5.0)
@@ -83,7 +87,12 @@ def plot_velocity(
                               label=f"model, ξ × 0.75 and × 1.25 "
                               f"({critical_low_damping_deg_s:.2f}, "
                               f"{critical_high_damping_deg_s:.2f} deg/s)"))
-        if crepitus_min_cycles is not None and crepitus_skip_s is not None:
+        if crepitus_min_cycles is not None and lasting:
+            ax.axhline(crepitus_min_cycles, color=COLORS["muted"], ls=":", lw=1.0, zorder=1)
+            handles.append(Line2D([], [], color=COLORS["muted"], ls=":",
+                                  label=f"crepitus: ≥ {crepitus_min_cycles} cycles after "
+                                  f"the first {crepitus_skip_s:g} s"))
+        elif crepitus_min_cycles is not None and crepitus_skip_s is not None:
             # The rule counts only the cycles after the start, so no line on this axis
             # (of all cycles) can show it: say it in the legend instead.
             handles.append(Line2D([], [], ls="", label=f"crepitus: ≥ {crepitus_min_cycles} "
@@ -116,7 +125,8 @@ def plot_velocity(
         ax.set_ylim(0.0, 10 ** math.ceil(math.log10(1.5 * top)))
         ax.yaxis.set_major_formatter(mticker.FuncFormatter(lambda y, _: f"{y:g}"))
         ax.set_xlabel("mean angular velocity of the upward motion (deg/s)")
-        ax.set_ylabel("stick-slip cycles per upward motion")
+        ax.set_ylabel(f"stick-slip cycles after the first {crepitus_skip_s:g} s" if lasting
+                      else "stick-slip cycles per upward motion")
         k = math.pi / 180.0 * sliding_radius_mm
         top_axis = ax.secondary_xaxis("top", functions=(lambda w: w * k, lambda v: v / k))
         top_axis.set_xlabel("sliding velocity (mm/s)")
