@@ -104,6 +104,10 @@ def test_no_goniometer(tmp_path):
     assert not s["has_goniometer"] and s["n_upward_motions"] == 0
     assert s["crepitus"] is True and s["n_bursts"] >= 1
     assert any("no goniometer" in w for w in s["warnings"])
+    # What ran, as recorded: detection and counting; the stages that need an angle did not.
+    ran = {stage: m and m["method"] for stage, m in s["methods"].items()}
+    assert ran == {"calibrate": None, "kinematics": None, "segment": None,
+                   "detect": "envelope", "count": "cycles", "compare": None, "features": None}
     assert r.events["motion"].isna().all()
     assert r.trace["angle_deg"].size == 0
 

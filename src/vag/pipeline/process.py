@@ -221,6 +221,7 @@ def _process_session(path: str | Path, *, config: Config,
     config = definition.apply(config)
     definition.check_methods(config)
     methods = definition.methods(config)
+    not_run: tuple[str, ...] = ()
     warnings: list[str] = []
     with read_session(path) as session:
         if session.mic.rate > MAX_MIC_RATE_HZ:
@@ -244,6 +245,8 @@ def _process_session(path: str | Path, *, config: Config,
                                     "out_of_calibration")
         else:
             angle, omega, motions = None, np.zeros(0), segment.Motions.empty()
+            # Recorded as not run in summary.json's methods (detection and counting run).
+            not_run = ("calibrate", "kinematics", "segment", "compare", "features")
             warnings.append("no goniometer: calibrate, kinematics, segment, the per-motion "
                             "model comparison and the features could not run; slips were "
                             "detected over the whole recording")
@@ -296,7 +299,8 @@ def _process_session(path: str | Path, *, config: Config,
         summary = summary_dict(
             session, motions_df=motions_df, events=events, critical_deg_s=critical,
             bifurcation=bifurcation, implied=implied, definition=definition,
-            methods=_methods_record(methods, config, detect_params=events.params),
+            methods=_methods_record({**methods, **dict.fromkeys(not_run)}, config,
+                                    detect_params=events.params),
             warnings=warnings, config=config,
             input_path=str(path), input_sha256=input_sha256, version=__version__)
         summary["integrity"] = checked.to_dict()
