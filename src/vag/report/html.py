@@ -137,7 +137,11 @@ def render(template: str, **context: Any) -> str:
 
 
 def fmt(value: Any, digits: int = 4) -> str:
-    """A table cell: '-' for missing, yes/no for booleans, `digits` significant digits."""
+    """A table cell: '-' for missing, yes/no for booleans, `digits` significant digits.
+
+    A number of more than `digits` digits before the point is rounded to an integer
+    (``20000``) rather than written as ``2e+04``.
+    """
     if value is None:
         return "–"
     if isinstance(value, bool):
@@ -147,6 +151,8 @@ def fmt(value: Any, digits: int = 4) -> str:
     if isinstance(value, float):
         if math.isnan(value):
             return "–"
+        if math.isfinite(value) and abs(value) >= 10 ** digits:
+            return f"{value:.0f}"  # 20000, not 2e+04
         return f"{value:.{digits}g}"
     if hasattr(value, "item") and not isinstance(value, str | bytes):
         return fmt(value.item(), digits)
@@ -167,7 +173,11 @@ class Link:
 
 @dataclass(frozen=True)
 class Table:
-    """A table for the page: a header row and rows of already formatted cells."""
+    """A table for the page: a header row and rows of already formatted cells.
+
+    A header may hold a line break (``"start\\ns"``): the lines after the first (the unit)
+    are set on lines of their own, in the normal weight.
+    """
 
     columns: Sequence[str]
     rows: Sequence[Sequence[str | Link]]

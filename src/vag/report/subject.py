@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +20,7 @@ from vag.report.html import (
     RenderedFigure,
     Table,
     config_table,
+    flatten,
     fmt,
     frame_table,
     key_value_table,
@@ -33,31 +35,47 @@ FIGURES_DIR = "figures"
 #: The subject report's figures, by file stem.
 FIGURE_KEYS = ("fig1_session", "fig2_burst", "fig3_velocity")
 
-#: Motion columns shown in the report, with their headers.
+#: Columns of the motions table, with their headers as (name, unit). "mean |ω|" holds a
+#: no-break space and word joiners: a browser may break a line after a "|", even before a
+#: no-break space.
 MOTION_HEADERS = {
-    "motion": "motion", "direction": "direction", "t_start_s": "start (s)",
-    "t_end_s": "end (s)", "duration_s": "duration (s)", "angle_start_deg": "from (deg)",
-    "angle_end_deg": "to (deg)", "mean_angular_velocity_deg_s": "mean |ω| (deg/s)",
-    "mean_sliding_velocity_mm_s": "sliding (mm/s)", "velocity_cv": "velocity CV",
-    "n_cycles": "cycles", "crepitus": "crepitus", "predicted_stick_slip": "model predicts",
-    "agreement": "agrees", "flags": "flags", "vms": "VMS", "r4": "R4",
-    "power_50_250_hz": "P 50-250 Hz", "power_250_450_hz": "P 250-450 Hz", "rms": "RMS",
-    "spectral_centroid_hz": "centroid (Hz)",
+    "motion": ("motion", ""), "direction": ("direction", ""), "t_start_s": ("start", "s"),
+    "t_end_s": ("end", "s"), "duration_s": ("duration", "s"),
+    "angle_start_deg": ("from", "deg"), "angle_end_deg": ("to", "deg"),
+    "mean_angular_velocity_deg_s": ("mean\u00a0|\u2060ω\u2060|", "deg/s"),
+    "mean_sliding_velocity_mm_s": ("sliding", "mm/s"), "velocity_cv": ("velocity CV", ""),
+    "n_cycles": ("cycles", ""), "n_lasting_cycles": ("lasting cycles", ""),
+    "crepitus": ("crepitus", ""), "predicted_stick_slip": ("model predicts", ""),
+    "agreement": ("agrees", ""), "flags": ("flags", ""),
 }
-
+#: Headers of the features stage's columns; the unit "u" stands for the microphone's unit.
+#: The band powers are labelled by `power_label`. The features table holds these and any
+#: other column of motions.csv, in its order, so a new column is never hidden.
+FEATURE_HEADERS = {
+    "vms": ("VMS", "u²"), "r4": ("R4", "u"), "rms": ("RMS", "u"),
+    "spectral_centroid_hz": ("centroid", "Hz"),
+}
+_POWER_COLUMN = re.compile(r"power_(\d+(?:\.\d+)?)_(\d+(?:\.\d+)?)_hz")
 
 #: Summary keys that have their own row (in any table); the other scalars are appended
-#: to the summary table as they are, so a field added to summary.json is never hidden.
+#: to the summary table with a label made from the key, so a field added to summary.json
+#: is never hidden.
 _SHOWN_ELSEWHERE = {
     "subject_id", "age_years", "sex", "knee", "group", "has_goniometer", "mic_unit",
-    "crepitus", "n_upward_motions", "n_upward_with_crepitus", "n_downward_motions",
-    "n_downward_with_crepitus", "n_events", "n_bursts", "critical_angular_velocity_deg_s",
-    "critical_sliding_velocity_mm_s", "estimated_bifurcation_deg_s",
+    "mic_rate_hz", "duration_s", "crepitus", "n_upward_motions", "n_upward_with_crepitus",
+    "n_downward_motions", "n_downward_with_crepitus", "n_cycles_upward",
+    "n_cycles_downward", "n_events", "n_bursts", "critical_angular_velocity_deg_s",
+    "critical_sliding_velocity_mm_s", "agreement_fraction", "estimated_bifurcation_deg_s",
     "estimated_bifurcation_ci_low_deg_s", "estimated_bifurcation_ci_high_deg_s",
     "bifurcation_method", "implied_parameter", "implied_parameter_value", "vag_version",
-    "created_utc", "input", "input_sha256", "config_sha256", "pipeline", "methods",
-    "warnings", "config",
+    "created_utc", "input", "input_sha256", "config_sha256", "processing_sha256",
+    "pipeline", "methods", "warnings", "config",
 }
+#: Unit suffixes of summary keys, longest first, with the unit as printed.
+_KEY_UNITS = (("_deg_s", "deg/s"), ("_mm_s", "mm/s"), ("_years", "years"), ("_deg", "deg"),
+              ("_hz", "Hz"), ("_ms", "ms"), ("_mm", "mm"), ("_s", "s"))
+_PARAMETER_NAMES = {"damping_ratio": "damping ratio ξ",
+                    "friction_difference": "friction difference μs − μd"}
 
 
 @dataclass(frozen=True)
@@ -81,9 +99,12 @@ def write_subject_report(out_dir: str | Path, *, config: Config | None = None,
     out_dir : str or Path
         The folder with ``summary.json``, ``motions.csv``, ``events.csv``, ``trace.npz``.
     config : Config, optional
-        The configuration for the model lines and the ``[report]`` settings; by default
-        the effective configuration recorded in ``summary.json`` (the one the session was
-        processed with).
+        The configuration of the ``[model]`` and ``[report]`` sections; by default the
+        effective configuration recorded in ``summary.json`` (the one the session was
+        processed with). The model's numbers (critical velocities, each motion's
+        prediction and agreement, the implied parameter) are recomputed for it; what the
+        other sections change (detection, counts, crepitus, the bifurcation estimate) is
+        shown as processed, and a note names each such key that differs.
     overrides : sequence of str
         ``section.key=value`` changes applied on top (of `config`, or of the recorded
         configuration), e.g. ``["model.damping_ratio=0.34"]``.
@@ -102,14 +123,19 @@ def write_subject_report(out_dir: str | Path, *, config: Config | None = None,
     """
     outputs = read_process_outputs(out_dir)
     notes: list[str] = [str(w) for w in outputs.summary.get("warnings") or []]
+    processing, note = _recorded_config(outputs.summary)
     if config is None:
-        config, note = _recorded_config(outputs.summary)
+        config = processing
         if note:
             notes.append(note)
     config = with_overrides(config, overrides)
     lines = model_lines(config)
+    outputs, changes = with_model(outputs, config, lines)
+    differ = _differences(processing, config)
+    notes += _config_notes(differ, changes)
     figures = _figures(outputs, config, lines, notes)
-    page = render("subject.html", **_context(outputs, config, lines, figures, notes))
+    page = render("subject.html", **_context(outputs, config, lines, figures, notes,
+                                             changed_keys=[k for k, _, _ in differ]))
     figures_dir = outputs.out_dir / FIGURES_DIR
     for fig in figures:
         write_bytes(figures_dir / fig.file_name, fig.png)
@@ -137,6 +163,84 @@ def model_lines(config: Config) -> ModelLines:
         critical_high_damping_deg_s=critical_angular_velocity_deg_s(
             params.replace(damping_ratio=1.25 * xi)),
     )
+
+
+def with_model(outputs: ProcessOutputs, config: Config,
+               lines: ModelLines) -> tuple[ProcessOutputs, list[str]]:
+    """`outputs` with the model's numbers recomputed for `config`, and what that changed.
+
+    The critical velocities, each motion's ``predicted_stick_slip`` (mean angular velocity
+    below the critical one, as the compare stage decides) and ``agreement`` (with the
+    measured crepitus), ``agreement_fraction`` and ``implied_parameter_value``, so the
+    tables agree with the figures whatever the report's ``[model]`` is.
+
+    Returns
+    -------
+    ProcessOutputs
+        A copy; `outputs` is not changed.
+    list of str
+        Each recomputed number that differs from the processing's, e.g. ``"critical
+        angular velocity 5.07 deg/s (processing: 9.50 deg/s)"``; empty when none does.
+    """
+    from vag.pipeline.compare import IMPLIED_PARAMETERS, implied_parameter, predict_stick_slip
+
+    s, motions = dict(outputs.summary), outputs.motions.copy()
+    changes = []  # compared as printed: a difference that does not show is no news
+    recorded = _fixed(s.get("critical_angular_velocity_deg_s"), 2, " deg/s")
+    if recorded != _fixed(lines.critical_deg_s, 2, " deg/s"):
+        changes.append(f"critical angular velocity {lines.critical_deg_s:.2f} deg/s "
+                       f"(processing: {recorded})")
+    predicted = predict_stick_slip(motions["mean_angular_velocity_deg_s"].to_numpy(float),
+                                   critical_deg_s=lines.critical_deg_s)
+    if "predicted_stick_slip" in motions and len(motions):
+        n = int((motions["predicted_stick_slip"].to_numpy(bool) != predicted).sum())
+        if n:
+            changes.append(f"the prediction changed for {n} of {len(motions)} motions")
+    motions["predicted_stick_slip"] = predicted
+    motions["agreement"] = motions["crepitus"].to_numpy(bool) == predicted
+    s["critical_angular_velocity_deg_s"] = lines.critical_deg_s
+    s["critical_sliding_velocity_mm_s"] = lines.critical_mm_s
+    s["agreement_fraction"] = float(motions["agreement"].mean()) if len(motions) else None
+    estimate, parameter = _number(s.get("estimated_bifurcation_deg_s")), s.get("implied_parameter")
+    if estimate is not None and parameter in IMPLIED_PARAMETERS:
+        value = implied_parameter(estimate, config.model, parameter=parameter)
+        old = _fixed(s.get("implied_parameter_value"), 3)
+        if old != _fixed(value, 3):
+            changes.append(f"implied {_PARAMETER_NAMES[parameter]} {_fixed(value, 3)} "
+                           f"(processing: {old})")
+        s["implied_parameter_value"] = value
+    return replace(outputs, summary=s, motions=motions), changes
+
+
+def _differences(processing: Config, config: Config) -> list[tuple[str, Any, Any]]:
+    """(dotted key, report's value, processing's value) of each key that differs."""
+    before = dict(flatten(processing.to_dict()))
+    return [(k, v, before.get(k)) for k, v in flatten(config.to_dict()) if before.get(k) != v]
+
+
+def _config_notes(differ: list[tuple[str, Any, Any]], changes: list[str]) -> list[str]:
+    """Notes on how the report's configuration differs from the processing's (`differ`),
+    and on the model's numbers that the report recomputed differently (`changes`)."""
+    text = {k: f"{k} = {fmt(v)} (processed with {fmt(old)})" for k, v, old in differ}
+    model = [text[k] for k in text if k.startswith("model.")]
+    other = [text[k] for k in text if not k.startswith(("model.", "report."))]
+    notes = []
+    if model or changes:
+        why = (f"for this report's {', '.join(model)}" if model
+               else f"by vag {__version__}")
+        notes.append(f"the model's numbers are recomputed {why}"
+                     + (f": {'; '.join(changes)}" if changes else ""))
+    if other:
+        notes.append("not applied, as a report only redraws (detection, counts, crepitus and "
+                     "the bifurcation estimate are shown as processed; run `vag process` "
+                     f"again to apply): {', '.join(other)}")
+    return notes
+
+
+def _fixed(value: float | None, decimals: int, unit: str = "") -> str:
+    """`value` with `decimals` decimals and `unit`; '–' when missing."""
+    value = _number(value)
+    return "–" if value is None else f"{value:.{decimals}f}{unit}"
 
 
 def _recorded_config(summary: dict[str, Any]) -> tuple[Config, str | None]:
@@ -275,14 +379,13 @@ def _number(value: Any) -> float | None:
 
 
 def _context(outputs: ProcessOutputs, config: Config, lines: ModelLines,
-             figures: list[RenderedFigure], notes: list[str]) -> dict[str, Any]:
+             figures: list[RenderedFigure], notes: list[str], *,
+             changed_keys: list[str]) -> dict[str, Any]:
     s = outputs.summary
     lead, verdict, tail = captions.verdict(s, config)
-    motion_columns = list(MOTION_HEADERS) + [c for c in outputs.motions.columns
-                                             if c not in MOTION_HEADERS]
-    motions = frame_table(outputs.motions, columns=motion_columns)
-    motions = Table([MOTION_HEADERS.get(c, c) for c in motions.columns], motions.rows,
-                    motions.numeric)
+    motions_table, features_table = motion_tables(
+        outputs.motions, critical_deg_s=lines.critical_deg_s,
+        mic_unit=str(s.get("mic_unit") or "a.u."))
     return {
         "subject_id": str(s["subject_id"]),
         "subtitle": captions.subtitle(s),
@@ -294,39 +397,122 @@ def _context(outputs: ProcessOutputs, config: Config, lines: ModelLines,
             ("sex", s.get("sex")), ("knee", s.get("knee")), ("group", s.get("group")),
             ("goniometer", s.get("has_goniometer")), ("microphone unit", s.get("mic_unit")),
         ]),
-        "summary_table": key_value_table(_summary_items(s, lines)),
-        "motions_table": motions,
+        "summary_table": key_value_table(_summary_items(s, outputs.motions, lines, config)),
+        "motions_table": motions_table,
+        "features_table": features_table,
         "no_motions_reason": "No motions: this session has no goniometer, so the knee's "
         "motions could not be found." if not s.get("has_goniometer")
         else "No motion was found in the knee angle.",
         "provenance_table": key_value_table(_provenance_items(s, config)),
         "config_table": config_table(config),
+        "config_title": f"The effective configuration of this report, the processing's with "
+        f"{', '.join(changed_keys)} changed" if changed_keys
+        else "The effective configuration of the processing",
     }
 
 
-def _summary_items(s: dict[str, Any], lines: ModelLines) -> list[tuple[str, Any]]:
+def power_label(column: str) -> str | None:
+    """``"P 50-250 Hz"`` for the band power column ``power_50_250_hz``; None for another."""
+    match = _POWER_COLUMN.fullmatch(column)
+    return None if match is None else f"P {match[1]}-{match[2]} Hz"
+
+
+def motion_tables(motions: pd.DataFrame, *, critical_deg_s: float,
+                  mic_unit: str) -> tuple[Table, Table]:
+    """The motions table and the features table of the page, from motions.csv.
+
+    Two tables, so each fits a 1280 px wide window: the motion, its kinematics, counts and
+    the model's prediction; then the features stage's columns and any column of
+    motions.csv not known here. Headers are ``name`` or ``name\\nunit``.
+
+    Parameters
+    ----------
+    motions : pandas.DataFrame
+        motions.csv as read (`vag.report.outputs.read_process_outputs`).
+    critical_deg_s : float
+        The critical angular velocity the predictions were made with, deg/s (printed in
+        the header of ``predicted_stick_slip``).
+    mic_unit : str
+        The microphone's unit, for the features' units.
+    """
+    motions = motions.copy()
+    if "flags" in motions:  # as words, which can wrap: "out of calibration; short"
+        motions["flags"] = motions["flags"].map(
+            lambda f: "; ".join(str(f).replace("_", " ").split(";")))
+    headers = dict(MOTION_HEADERS)
+    headers["predicted_stick_slip"] = ("model predicts",
+                                       f"|\u2060ω\u2060|\u2060\u00a0<\u00a0{critical_deg_s:.2f}\ndeg/s")
+    features = {"motion": headers["motion"], "direction": headers["direction"]}
+    for column in motions.columns:
+        if column in headers:
+            continue
+        name, unit = FEATURE_HEADERS.get(column) or (
+            (power_label(column), "u²") if power_label(column) else _key_words(column))
+        features[column] = (name, unit.replace("u", mic_unit))
+
+    def table(spec: dict[str, tuple[str, str]]) -> Table:
+        t = frame_table(motions, columns=list(spec))
+        return Table([f"{spec[c][0]}\n{spec[c][1]}" if spec[c][1] else spec[c][0]
+                      for c in t.columns], t.rows, t.numeric)
+
+    return table(headers), table(features)
+
+
+def _key_words(key: str) -> tuple[str, str]:
+    """A key as words and unit: ``n_gaps_total_s`` -> ``("number of gaps total", "s")``."""
+    unit = ""
+    for suffix, name in _KEY_UNITS:
+        if key.endswith(suffix) and len(key) > len(suffix):
+            key, unit = key[:-len(suffix)], name
+            break
+    words = key.replace("_", " ")
+    return ("number of " + words[2:] if words.startswith("n ") else words), unit
+
+
+def _key_label(key: str) -> str:
+    """A key as a label: ``n_gaps_total_s`` -> ``number of gaps total (s)``."""
+    words, unit = _key_words(key)
+    return f"{words} ({unit})" if unit else words
+
+
+def _summary_items(s: dict[str, Any], motions: pd.DataFrame, lines: ModelLines,
+                   config: Config) -> list[tuple[str, Any]]:
     ci = (s.get("estimated_bifurcation_ci_low_deg_s"), s.get("estimated_bifurcation_ci_high_deg_s"))
     ci_text = None if any(_number(c) is None for c in ci) else \
-        f"{float(ci[0]):.4g} to {float(ci[1]):.4g}"
+        f"{float(ci[0]):.2f} to {float(ci[1]):.2f}"
+    level = f"{100 * config.compare.confidence_level:g} %"
+    agree = None
+    if "agreement" in motions and len(motions):
+        n = int(motions["agreement"].to_numpy(bool).sum())
+        agree = f"{n} of {len(motions)} ({100 * n / len(motions):.0f} %)"
+    rate = _number(s.get("mic_rate_hz"))
+    parameter = s.get("implied_parameter")
+    xi = f"{lines.damping_ratio:g}"
     return [
         ("crepitus (subject)", s.get("crepitus")),
         ("upward motions", s.get("n_upward_motions")),
         ("upward motions with crepitus", s.get("n_upward_with_crepitus")),
         ("downward motions", s.get("n_downward_motions")),
         ("downward motions with crepitus", s.get("n_downward_with_crepitus")),
+        ("stick-slip cycles in upward motions", s.get("n_cycles_upward")),
+        ("stick-slip cycles in downward motions", s.get("n_cycles_downward")),
         ("slips detected", s.get("n_events")),
         ("bursts detected", s.get("n_bursts")),
-        ("model critical angular velocity (deg/s)",
-         s.get("critical_angular_velocity_deg_s", lines.critical_deg_s)),
-        ("model critical sliding velocity (mm/s)",
-         s.get("critical_sliding_velocity_mm_s", lines.critical_mm_s)),
-        ("estimated bifurcation (deg/s)", s.get("estimated_bifurcation_deg_s")),
-        ("its confidence interval (deg/s)", ci_text),
+        ("recording duration (s)", _fixed(s.get("duration_s"), 1)),
+        ("microphone sample rate (Hz)", None if rate is None else f"{rate:.0f}"),
+        (f"model critical angular velocity, ξ = {xi} (deg/s)",
+         _fixed(s.get("critical_angular_velocity_deg_s"), 2)),
+        (f"model critical sliding velocity, ξ = {xi} (mm/s)",
+         _fixed(s.get("critical_sliding_velocity_mm_s"), 2)),
+        ("motions where the model's prediction agrees", agree),
+        ("estimated bifurcation (deg/s)", _fixed(s.get("estimated_bifurcation_deg_s"), 2)),
+        (f"its {level} confidence interval (deg/s)", ci_text),
         ("bifurcation method", s.get("bifurcation_method")),
-        ("implied parameter", s.get("implied_parameter")),
+        ("implied parameter", _PARAMETER_NAMES.get(str(parameter), parameter)),
         ("implied value", s.get("implied_parameter_value")),
-    ] + [(key, value) for key, value in sorted(s.items())
-         if key not in _SHOWN_ELSEWHERE and (value is None or isinstance(value, str | int | float))]
+    ] + [(_key_label(key), value) for key, value in sorted(s.items())
+         if key not in _SHOWN_ELSEWHERE and not key.endswith("_sha256")
+         and (value is None or isinstance(value, str | int | float))]
 
 
 def _provenance_items(s: dict[str, Any], config: Config) -> list[tuple[str, Any]]:
@@ -337,7 +523,9 @@ def _provenance_items(s: dict[str, Any], config: Config) -> list[tuple[str, Any]
         ("input", s.get("input")),
         ("input sha256", s.get("input_sha256")),
         ("config sha256", s.get("config_sha256")),
-    ]
+        ("processing sha256", s.get("processing_sha256")),
+    ] + [(key.removesuffix("_sha256") + " sha256", value) for key, value in sorted(s.items())
+         if key.endswith("_sha256") and key not in _SHOWN_ELSEWHERE]
     if s.get("config_sha256") and s.get("config_sha256") != config.sha256:
         items.append(("report config sha256", config.sha256))
     items.append(("pipeline", s.get("pipeline")))
@@ -358,4 +546,5 @@ def _method_text(value: Any) -> str:
     return fmt(value)
 
 
-__all__ = ["ModelLines", "model_lines", "orbit_velocity_mm_s", "write_subject_report"]
+__all__ = ["ModelLines", "model_lines", "motion_tables", "orbit_velocity_mm_s", "power_label",
+           "with_model", "write_subject_report"]
