@@ -224,3 +224,16 @@ def test_list_channels(tmp_path: Path) -> None:
     assert [c["rate_hz"] for c in d["channels"]] == [20000.0, 20000.0]
     result = _run("import", src)
     assert result.exit_code == 1 and "--out is required" in _one_error_line(result)
+
+
+def test_a_folder_with_nothing_to_import_is_an_error(tmp_path: Path) -> None:
+    folder = tmp_path / "in"
+    folder.mkdir()
+    res = CliRunner().invoke(app, ["import", str(folder), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 1
+    assert res.stderr.strip() == f"vag: error: {folder}: no recording to import in this folder"
+    (folder / "README.txt").write_text("notes")
+    res = CliRunner().invoke(app, ["import", str(folder), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 1 and res.stderr.strip().endswith(
+        "no recording to import in this folder (1 file skipped, e.g. README.txt: documentation)")
+    assert not (tmp_path / "o").exists()

@@ -180,6 +180,10 @@ def import_folder(
         raise ParameterError(f"{out_dir}: exists and is not a folder (a folder import writes "
                              "one session per recording into --out DIR)")
     jobs, skipped = plan_folder(folder, out_dir)
+    if not jobs:
+        why = (f" ({len(skipped)} file{'s' if len(skipped) > 1 else ''} skipped, e.g. "
+               f"{skipped[0][0].name}: {skipped[0][1]})" if skipped else "")
+        raise ParameterError(f"no recording to import in this folder{why}", path=folder)
     out_dir.mkdir(parents=True, exist_ok=True)
     imported: list[tuple[tuple[Path, ...], Path]] = []
     failed: list[tuple[Path, str]] = []
