@@ -29,8 +29,11 @@ def test_no_goniometer_has_no_motions(outputs_factory):
 
 
 def test_not_a_folder(tmp_path):
-    with pytest.raises(VagError, match=r"nothing: not a folder \(expected a `vag process`"):
+    with pytest.raises(VagError, match=r"nothing: no such folder \(expected a `vag process`"):
         read_process_outputs(tmp_path / "nothing")
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(VagError, match=r"file: not a folder \(expected a `vag process`"):
+        read_process_outputs(tmp_path / "file")
 
 
 def test_batch_folder_points_to_vag_cohort(tmp_path):

@@ -100,12 +100,16 @@ def burst(trace, orbit, why: str, lines, has_burst: bool) -> str:
 def velocity(upward: pd.DataFrame, lines, config, estimate, ci) -> str:
     """Caption of Figure 3."""
     n_crep = int(upward["crepitus"].astype(bool).sum())
-    text = (f"Stick-slip cycles counted in each of the {len(upward)} upward motions against "
+    lasting = "n_lasting_cycles" in upward.columns
+    counted = (f"Stick-slip cycles later than {config.count.crepitus_skip_s:g} s into each of "
+               if lasting else "Stick-slip cycles counted in each of ")
+    text = (f"{counted}the {len(upward)} upward motions against "
             "its mean knee angular velocity (top axis: the sliding velocity, R = "
             f"{lines.sliding_radius_mm:g} mm). Filled circles: the {n_crep} motions with "
             f"crepitus (at least {config.count.crepitus_min_cycles} cycles later than "
             f"{config.count.crepitus_skip_s:g} s into the motion: the first cycles of every "
-            "motion, made while the knee accelerates from rest, do not count); "
+            "motion, made while the knee accelerates from rest, do not count"
+            f"{'; dotted line' if lasting else ''}); "
             "open squares: the others. Solid line: the model's critical angular velocity, "
             f"{lines.critical_deg_s:.2f} deg/s with ξ = {lines.damping_ratio:g}, below "
             "which it predicts stick-slip; dashed: the same with ξ 25 % lower "
