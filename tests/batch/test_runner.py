@@ -272,7 +272,15 @@ def test_unreachable_scheduler_is_one_line_error(small_folder, tmp_path, config,
                   scheduler="tcp://127.0.0.1:9", job=jobs.summary_job)
 
 
-def test_default_jobs_is_the_cpus_available():
-    from vag.batch import default_jobs
+@pytest.mark.skipif(not hasattr(os, "sched_setaffinity"), reason="Linux CPU affinity")
+def test_default_jobs_is_the_cpus_this_process_may_use_not_the_machines():
+    import subprocess
+    import sys
 
-    assert default_jobs() == len(os.sched_getaffinity(0))
+    # Pinned to one CPU (as a cluster job or `taskset -c 0` would be): one worker.
+    code = ("import os; from vag.batch import default_jobs; "
+            "os.sched_setaffinity(0, {min(os.sched_getaffinity(0))}); "
+            "print(default_jobs(), os.cpu_count())")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out[0] == "1" and int(out[1]) >= 1
