@@ -237,3 +237,18 @@ def test_a_folder_with_nothing_to_import_is_an_error(tmp_path: Path) -> None:
     assert res.exit_code == 1 and res.stderr.strip().endswith(
         "no recording to import in this folder (1 file skipped, e.g. README.txt: documentation)")
     assert not (tmp_path / "o").exists()
+
+
+def test_a_folder_import_says_which_h5_files_are_not_sessions(tmp_path: Path) -> None:
+    from vag.io import StreamData, StreamInfo, Subject, write_session
+    from vag.io.readers.folder import plan_folder
+
+    folder = tmp_path / "in"
+    folder.mkdir()
+    (folder / "renamed.h5").write_text("0.1\n0.2\n")
+    write_session(folder / "real.h5", subject=Subject("S1"),
+                  mic=StreamData(np.zeros(100, np.float32), StreamInfo(rate=2000.0, unit="V")))
+    jobs, skipped = plan_folder(folder, tmp_path / "o")
+    assert jobs == [] and [(p.name, why) for p, why in skipped] == [
+        ("real.h5", "already a session file"),
+        ("renamed.h5", "ends in .h5 but is not an HDF5 file (not a session, not importable)")]

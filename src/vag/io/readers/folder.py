@@ -73,6 +73,10 @@ def _skip_reason(path: Path, rel: Path, suffixes: set[str]) -> str | None:
         return "documentation"
     suffix = _suffix(path)
     if suffix in SESSION_SUFFIXES:
+        import h5py
+
+        if not h5py.is_hdf5(path):  # a renamed text file, a cut download
+            return f"ends in {suffix} but is not an HDF5 file (not a session, not importable)"
         return "already a session file"
     if suffix in NOT_READ:
         return NOT_READ[suffix]
