@@ -72,6 +72,8 @@ def test_session_options_and_json(tmp_path):
     (["--preset", "teen"], 2, "Invalid value for '--preset'"),
     (["--mic-rate", "1000"], 2, "Invalid value for '--mic-rate'"),
     (["--set", "simulate.bogus=1"], 1, "unknown key simulate.bogus"),
+    (["--snr-db", "-100"], 1, "vag: error: --snr-db: key simulate.snr_db = -100.0: Input "
+     "should be greater than or equal to -20"),
     (["--set", "simulate.snr_db=200"], 1, "simulate.snr_db = 200"),
     (["--set", "simulate.reference_velocity_mm_s=50"], 1,
      "the reference model does not stick-slip at 50 mm/s"),

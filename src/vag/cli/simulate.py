@@ -17,7 +17,7 @@ from vag.cli._common import (
     handle_errors,
     print_json,
 )
-from vag.errors import ParameterError
+from vag.errors import ConfigError, ParameterError
 
 simulate_app = typer.Typer(
     help="Simulated hardware traces: session files of the seated knee-extension protocol "
@@ -109,10 +109,16 @@ def session(
         raise ParameterError("a session file ends in .h5 or .hdf5 (vag batch looks for "
                              "those)", path=out)
     cfg = get_config(config, set_)
-    if seed is not None:
-        cfg = cfg.replace("simulate", seed=seed)
-    if storage is not None:
-        cfg = cfg.replace("simulate", mic_storage=storage.value)
+    # The options that set [simulate] keys, checked here so that an error names the option.
+    for option, key, value in (("--seed", "seed", seed), ("--motions", "n_motion_pairs", motions),
+                               ("--mic-rate", "mic_rate_hz", mic_rate),
+                               ("--snr-db", "snr_db", snr_db), ("--clicks", "n_clicks", clicks),
+                               ("--storage", "mic_storage", storage and storage.value)):
+        if value is not None:
+            try:
+                cfg = cfg.replace("simulate", **{key: value})
+            except ConfigError as exc:
+                raise ConfigError(str(exc), path=option) from None
     velocities = list(velocity) if velocity else None
     if preset is not None:
         base = ModelParams.from_config(cfg.model)
