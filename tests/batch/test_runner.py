@@ -284,3 +284,17 @@ def test_default_jobs_is_the_cpus_this_process_may_use_not_the_machines():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.split()
     assert out[0] == "1" and int(out[1]) >= 1
+
+
+def test_workers_that_cannot_start_are_one_error(small_folder, tmp_path, config, monkeypatch):
+    """The fork server died (an unreadable installation, no /dev/shm): one line, not silence."""
+    from vag.batch import runner
+
+    def refuse(self):
+        raise ConnectionRefusedError(111, "Connection refused")
+
+    monkeypatch.setattr(runner.Workers, "open", refuse)
+    with pytest.raises(VagError, match=r"^could not start the worker processes: "
+                                       r"ConnectionRefusedError: \[Errno 111\] Connection "
+                                       r"refused \(rerun with --debug"):
+        run_batch(small_folder, tmp_path / "out", config=config, jobs=1)

@@ -45,3 +45,45 @@ def test_json_has_no_infinity_or_nan():
                       "d": (np.float32(2.0),)})
     assert json.loads(text) == {"a": None, "b": [None, 1.5], "c": [None], "d": [2.0]}
     assert "Infinity" not in text and "NaN" not in text
+
+
+_PIPE_PROBE = """
+import os, sys
+from vag.cli._common import handle_errors
+
+@handle_errors
+def command(which):
+    if which == "stdout":
+        for _ in range(2000):
+            sys.stdout.write("x" * 1000 + "\\n")
+        sys.stdout.flush()
+    else:  # a pipe to a worker process breaks; our stdout is fine
+        r, w = os.pipe()
+        os.close(r)
+        os.write(w, b"x")
+
+try:
+    command(sys.argv[1])
+except SystemExit as exc:
+    sys.exit(exc.code)
+except BaseException as exc:  # typer.Exit
+    sys.exit(getattr(exc, "exit_code", 99))
+"""
+
+
+def test_a_closed_stdout_is_quiet_but_another_broken_pipe_is_an_error(tmp_path):
+    import subprocess
+    import sys
+
+    script = tmp_path / "probe.py"
+    script.write_text(_PIPE_PROBE)
+    # stdout read by a reader that goes away at once (`vag ... | head -c 1`).
+    proc = subprocess.Popen([sys.executable, str(script), "stdout"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    proc.stdout.read(1)
+    proc.stdout.close()
+    stderr = proc.stderr.read().decode()
+    assert proc.wait() == 1 and stderr == ""
+    res = subprocess.run([sys.executable, str(script), "other"], capture_output=True, text=True)
+    assert res.returncode == 1
+    assert res.stderr.strip() == "vag: error: Broken pipe"

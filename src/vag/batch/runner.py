@@ -167,8 +167,12 @@ def run_batch(
                        report=report)
     try:
         # The definition is loaded in a worker: it has the pipeline imported already.
-        probe = workers.open().submit(probe_pipeline, config, pipeline)
-        processing_sha256, pipeline_name = probe.result()
+        try:
+            probe = workers.open().submit(probe_pipeline, config, pipeline)
+            processing_sha256, pipeline_name = probe.result()
+        except (OSError, BrokenProcessPool) as exc:
+            raise VagError(f"could not start the worker processes: {one_line(exc)} (rerun "
+                           "with --debug for the details)") from exc
         check_writable(out_dir)  # a read-only folder fails at once, not once per session
     except BaseException:
         workers.close(cancel=True)

@@ -62,7 +62,12 @@ def handle_errors(func: F) -> F:
                 raise
             err(str(exc))
             raise typer.Exit(1) from None
-        except BrokenPipeError:
+        except BrokenPipeError as exc:
+            if not _stdout_closed():  # another pipe broke (a worker process's): say so
+                if STATE["debug"]:
+                    raise
+                err(_os_error_text(exc))
+                raise typer.Exit(1) from None
             # The reader of our stdout went away (`vag ... | head`): stop quietly, as the
             # Python docs recommend, without a second error when stdout is flushed at exit.
             devnull = os.open(os.devnull, os.O_WRONLY)
@@ -86,6 +91,18 @@ def handle_errors(func: F) -> F:
             raise typer.Exit(3) from None
 
     return wrapper  # type: ignore[return-value]
+
+
+def _stdout_closed() -> bool:
+    """Whether the reader of our stdout has gone away (a pipe whose other end closed)."""
+    import select
+
+    try:
+        poll = select.poll()
+        poll.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(events & (select.POLLERR | select.POLLHUP) for _, events in poll.poll(0))
+    except (AttributeError, OSError, ValueError):  # no poll, or no real stdout
+        return True
 
 
 def _os_error_text(exc: OSError) -> str:
