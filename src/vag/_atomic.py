@@ -44,8 +44,12 @@ def _prefix(path: Path) -> str:
 
 
 def _alive(pid: int) -> bool:
-    """Whether process `pid` of this machine is running (a zombie is not)."""
-    if pid == os.getpid():
+    """Whether process `pid` of this machine is running (a zombie is not).
+
+    On Windows every process counts as alive (signal 0 is CTRL_C_EVENT there, not a
+    check), so nothing is ever removed as stale.
+    """
+    if pid == os.getpid() or os.name == "nt":
         return True
     try:
         os.kill(pid, 0)
@@ -174,19 +178,20 @@ def atomic_dir(path: str | os.PathLike[str]) -> Iterator[Path]:
     path.parent.mkdir(parents=True, exist_ok=True)
     remove_stale_temporaries(path)
     tmp = _tmp_dir(path, ".tmp")
-    old = moved = None
+    old = None
     try:
         yield tmp
         if path.exists():
             old = _tmp_dir(path, ".old")
             os.replace(path, old / path.name)
-            moved = old / path.name
         os.replace(tmp, path)
-    except BaseException:
-        if moved is not None and not os.path.lexists(path):
-            os.replace(moved, path)  # the new one did not land: the old one goes back
+    except BaseException:  # an error or an interrupt, at any point of the swap
         if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+            kept = old / path.name
+            if os.path.lexists(kept) and not os.path.lexists(path):
+                os.replace(kept, path)  # the new one did not land: the old one goes back
+            if not os.path.lexists(kept) or os.path.lexists(path):
+                shutil.rmtree(old, ignore_errors=True)
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     if old is not None:

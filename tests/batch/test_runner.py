@@ -56,8 +56,9 @@ def test_a_session_beside_a_folder_of_its_name_is_refused(tmp_path, same):
     write_small_session(root / "S01.h5", subject_id="S01")
     write_small_session(root / "S01" / "S01.h5", subject_id="S01b")
     out = root if same else tmp_path / "out"
+    advice = "rename one, or give --out a folder of its own" if same else "rename one$"
     with pytest.raises(ParameterError, match=r"S01.h5's output folder S01 would hold "
-                                             r"S01/S01.h5's"):
+                                             r"S01/S01.h5's \w+; " + advice):
         find_sessions(root, out)
 
 
@@ -298,3 +299,23 @@ def test_workers_that_cannot_start_are_one_error(small_folder, tmp_path, config,
                                        r"ConnectionRefusedError: \[Errno 111\] Connection "
                                        r"refused \(rerun with --debug"):
         run_batch(small_folder, tmp_path / "out", config=config, jobs=1)
+
+
+def test_a_skipped_session_loses_what_a_killed_writer_left_beside_it(small_folder, tmp_path,
+                                                                     config):
+    import shutil
+    import subprocess
+    import sys
+
+    from vag import _atomic
+
+    out = tmp_path / "out"
+    run_batch(small_folder, out, config=config, jobs=1, job=jobs.summary_job)
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    # Killed during the last step of a folder swap: the new outputs landed, the old remain.
+    stale = out / f".S04.{_atomic._host()}~{dead.pid}.k3j_9x2a.old"
+    shutil.copytree(out / "S04", stale / "S04")
+    again = run_batch(small_folder, out, config=config, jobs=1, job=jobs.summary_job)
+    assert again.n_skipped == 4
+    assert not stale.exists() and sorted(p.name for p in out.rglob(".*")) == []

@@ -178,6 +178,13 @@ def test_cohort_with_nobody_crepitus_says_why_tests_are_missing(tmp_path):
     ("subject_id,age_years,crepitus\nA,25,1\nB,forty,0\n", "line 3: age_years value 'forty' "
      "is not a number"),
     ("", "empty cohort table (no header line)"),
+    # The file's line, past blank lines and a quoted field over two lines.
+    ("subject_id,age_years,crepitus\nA,25,1\n\n\nB,abc,0\n",
+     "line 5: age_years value 'abc' is not a number"),
+    ('subject_id,age_years,group,crepitus\nA,25,"young\ngroup",1\nB,x,old,0\n',
+     "line 4: age_years value 'x' is not a number"),
+    ("subject_id,age_years,crepitus\nA,25," + "x" * 200_000 + "\n",
+     "line 2: field larger than field limit (131072)"),
 ])
 def test_a_cut_or_garbled_cohort_csv_is_one_error(tmp_path, text, message):
     out = tmp_path / "hand"

@@ -146,3 +146,25 @@ def test_a_failed_swap_puts_the_old_folder_back(tmp_path, monkeypatch):
     monkeypatch.setattr(_atomic.os, "replace", real)
     assert (out / "summary.json").read_text() == '{"old": 1}'
     assert [p.name for p in tmp_path.iterdir()] == ["out"]  # no .old or .tmp left
+
+
+def test_an_interrupt_just_after_the_old_folder_moved_aside_puts_it_back(tmp_path,
+                                                                         monkeypatch):
+    out = tmp_path / "out"
+    with atomic_dir(out) as d:
+        (d / "summary.json").write_text('{"old": 1}')
+    real = os.replace
+    calls = []
+
+    def interrupted_after_first(src, dst):
+        real(src, dst)
+        calls.append(dst)
+        if len(calls) == 1:  # Ctrl-C as the old folder's rename returns
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(_atomic.os, "replace", interrupted_after_first)
+    with pytest.raises(KeyboardInterrupt), atomic_dir(out) as d:
+        (d / "summary.json").write_text('{"new": 1}')
+    monkeypatch.setattr(_atomic.os, "replace", real)
+    assert (out / "summary.json").read_text() == '{"old": 1}'
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]

@@ -72,10 +72,10 @@ def test_outputs_are_reproducible_and_replace_atomically(session, tmp_path):
     config = load_config()
     write_outputs(process_session(session, config=config), out, report=False)
     first = {p.name: sha(p) for p in out.iterdir()}
-    (out / "stale.txt").write_text("old")  # left in an earlier output folder
+    (out / "report.html").write_text("old")  # a stale report of an earlier run
     write_outputs(process_session(session, config=config), out, report=False)
     second = {p.name: sha(p) for p in out.iterdir()}
-    assert "stale.txt" not in second  # the folder is replaced as a whole
+    assert "report.html" not in second  # the folder is replaced as a whole
     assert set(first) == set(second)
     for name in ("motions.csv", "events.csv", "trace.npz"):
         assert first[name] == second[name], name
@@ -104,7 +104,20 @@ def test_an_out_folder_that_is_not_an_output_is_never_replaced(session, tmp_path
     (other / "notes.txt").write_text("keep")
     res = runner.invoke(app, ["process", str(session), "--out", str(other), "--no-report"])
     assert res.exit_code == 1
-    assert "exists and is not a vag output folder (no summary.json)" in res.stderr
+    assert "exists and is not a vag output folder (no vag summary.json)" in res.stderr
+    # A summary.json that is not vag's, and a vag output with a file of the user's in it.
+    (other / "summary.json").write_text('{"dataset": "lab study"}')
+    res = runner.invoke(app, ["process", str(session), "--out", str(other), "--no-report"])
+    assert res.exit_code == 1 and "no vag summary.json" in res.stderr
+    (other / "summary.json").unlink()
+    earlier = tmp_path / "earlier"
+    res = runner.invoke(app, ["process", str(session), "--out", str(earlier), "--no-report"])
+    assert res.exit_code == 0, res.output
+    (earlier / "my notes.txt").write_text("keep")
+    res = runner.invoke(app, ["process", str(session), "--out", str(earlier), "--no-report"])
+    assert res.exit_code == 1
+    assert "holds files that are not vag outputs (my notes.txt)" in res.stderr
+    assert (earlier / "my notes.txt").read_text() == "keep"
     monkeypatch.chdir(other)
     res = runner.invoke(app, ["process", str(session), "--out", ".", "--no-report"])
     assert res.exit_code == 1 and "is the current folder" in res.stderr

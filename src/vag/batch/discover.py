@@ -82,6 +82,8 @@ def find_sessions(
         seen[task.output_dir] = task.relpath
     # An output folder is replaced as a whole: none may hold another session's outputs or
     # another session (a.h5 beside a folder a/ of sessions, with the outputs beside them).
+    advice = "rename one" + (", or give --out a folder of its own"
+                             if out_dir == folder or out_dir in folder.parents else "")
     for task in tasks:
         for inner in (task.output_dir, task.path):
             for parent in inner.parents:
@@ -90,8 +92,7 @@ def find_sessions(
                     what = "outputs" if inner == task.output_dir else "file"
                     raise ParameterError(
                         f"{owner}'s output folder {parent.relative_to(out_dir).as_posix()} "
-                        f"would hold {task.relpath}'s {what}; rename one, or give --out a "
-                        "folder of its own", path=folder)
+                        f"would hold {task.relpath}'s {what}; {advice}", path=folder)
                 if parent in (out_dir, folder):
                     break
     return tasks

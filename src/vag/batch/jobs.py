@@ -18,6 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from vag._atomic import remove_stale_temporaries
 from vag.batch.discover import SessionTask, is_up_to_date
 from vag.config import Config
 from vag.errors import VagError
@@ -54,7 +55,9 @@ def process_file(
 ) -> Path:
     """The default job: `vag.pipeline.process_session` then `write_outputs`."""
     from vag.pipeline import process_session, write_outputs
+    from vag.pipeline.outputs import check_replaceable
 
+    check_replaceable(output_dir, keep=[session_path])  # before the work, not after it
     result = process_session(session_path, config=config, pipeline=pipeline)
     return write_outputs(result, output_dir, report=report)
 
@@ -99,6 +102,9 @@ def run_task(
     start = time.perf_counter()
     restore = _interruptible()
     try:
+        # What a killed writer left beside this session's outputs goes even when the
+        # session is skipped (a write would remove it too).
+        remove_stale_temporaries(task.output_dir)
         if not force and is_up_to_date(task, processing_sha256=processing_sha256,
                                        pipeline=pipeline_name, report=report):
             return FileOutcome(task.path, task.relpath, task.output_dir, "skipped",

@@ -119,17 +119,29 @@ def parse_bool(value: Any, column: str = "value") -> Any:
     raise ParameterError(f"{column} value {value!r} is not true/false")
 
 
-def _check_fields(path: Path) -> None:
-    """Every line of a CSV table has the header's number of fields (a cut file does not)."""
+def _check_fields(path: Path) -> list[int]:
+    """Check that every row of a CSV table has the header's number of fields.
+
+    A cut file does not. Returns the line number (of the file) of each non-empty row, as
+    pandas numbers them 0, 1, ...
+    """
+    lines = []
     with open(path, newline="", encoding="utf-8") as fh:
         reader = csv.reader(fh)
-        header = next(reader, None)
-        if not header:
-            raise ParameterError("empty cohort table (no header line)", path=path)
-        for row in reader:
-            if row and len(row) != len(header):
-                raise ParameterError(f"line {reader.line_num}: {len(row)} fields, expected "
-                                     f"{len(header)} (a cut or hand-edited table?)", path=path)
+        try:
+            header = next(reader, None)
+            if not header:
+                raise ParameterError("empty cohort table (no header line)", path=path)
+            for row in reader:
+                if row and len(row) != len(header):
+                    raise ParameterError(f"line {reader.line_num}: {len(row)} fields, "
+                                         f"expected {len(header)} (a cut or hand-edited "
+                                         "table?)", path=path)
+                if row and any(row):
+                    lines.append(reader.line_num)
+        except csv.Error as exc:  # a field over csv's size limit, a NUL byte
+            raise ParameterError(f"line {reader.line_num}: {exc}", path=path) from None
+    return lines
 
 
 def read_cohort_table(path: str | os.PathLike[str]) -> pd.DataFrame:
@@ -142,7 +154,7 @@ def read_cohort_table(path: str | os.PathLike[str]) -> pd.DataFrame:
         cut short), an ``age_years`` that is not a number, or a yes/no column
         (``crepitus``, ``has_goniometer``) holding something else.
     """
-    _check_fields(Path(path))
+    lines = _check_fields(Path(path))
     df = pd.read_csv(path, dtype={"subject_id": str, "session_file": str, "output_dir": str,
                                   "sex": str, "knee": str, "group": str}
                      | dict.fromkeys(_BOOL_COLUMNS, str))
@@ -151,7 +163,8 @@ def read_cohort_table(path: str | os.PathLike[str]) -> pd.DataFrame:
         bad = ages.isna() & df["age_years"].notna()
         if bad.any():
             row = int(np.flatnonzero(bad.to_numpy())[0])
-            raise ParameterError(f"line {row + 2}: age_years value "
+            line = lines[row] if row < len(lines) else row + 2
+            raise ParameterError(f"line {line}: age_years value "
                                  f"{df['age_years'].iloc[row]!r} is not a number", path=path)
         df["age_years"] = ages
     for col in _BOOL_COLUMNS:

@@ -114,7 +114,7 @@ def batch(
         raise typer.Exit(2)  # a usage error
     from vag.batch.executors import start_fork_server
 
-    if not scheduler:  # first: its imports overlap ours, the config's and the discovery's
+    if not scheduler and folder.is_dir():  # first: its imports overlap ours and the config's
         start_fork_server(dask=dask_workers is not None, report=not no_report)
     from vag.batch import run_batch
 

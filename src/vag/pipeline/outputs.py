@@ -54,13 +54,20 @@ def write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
             zf.writestr(info, buf.getvalue())
 
 
+#: What an output folder holds (`write_outputs`); anything else in it is not ours.
+OUTPUT_NAMES = frozenset({"summary.json", "motions.csv", "events.csv", "trace.npz",
+                          "report.html", "figures"})
+
+
 def check_replaceable(out_dir: Path, *, keep: Sequence[Path] = ()) -> None:
     """Raise `VagError` unless `out_dir` may be replaced as a whole by new outputs.
 
-    It may when it does not exist, is empty, or is an earlier vag output folder (it has
-    summary.json) that holds none of `keep` (the session being processed). Anything
-    else would be deleted with it: a folder of recordings given as ``--out`` by mistake,
-    the current folder, the input.
+    It may when it does not exist, is empty, or is an earlier vag output folder: its
+    summary.json is a vag summary (it has ``vag_version`` and ``input_sha256``) and it
+    holds nothing but `OUTPUT_NAMES`, none of them in `keep` (the session being
+    processed). Anything else would be deleted with it: a folder of recordings given as
+    ``--out`` by mistake, a file of the user's put beside the outputs, the current
+    folder, the input.
     """
     if not os.path.lexists(out_dir):
         return
@@ -77,10 +84,28 @@ def check_replaceable(out_dir: Path, *, keep: Sequence[Path] = ()) -> None:
             raise VagError(f"holds the session being processed ({path.name}); the outputs "
                            "replace their folder as a whole: give another folder",
                            path=out_dir)
-    if not (out_dir / "summary.json").is_file() and any(out_dir.iterdir()):
-        raise VagError("exists and is not a vag output folder (no summary.json); the "
+    entries = sorted(p.name for p in out_dir.iterdir())
+    if not entries:
+        return
+    if not _is_vag_summary(out_dir / "summary.json"):
+        raise VagError("exists and is not a vag output folder (no vag summary.json); the "
                        "outputs would replace everything in it: give a new or empty folder",
                        path=out_dir)
+    foreign = [name for name in entries if name not in OUTPUT_NAMES]
+    if foreign:
+        listed = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more"
+                                           if len(foreign) > 3 else "")
+        raise VagError(f"holds files that are not vag outputs ({listed}), which replacing "
+                       "the folder would delete: move them, or give another folder",
+                       path=out_dir)
+
+
+def _is_vag_summary(path: Path) -> bool:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(data, dict) and {"vag_version", "input_sha256"} <= data.keys()
 
 
 def write_outputs(result: ProcessResult, out_dir: str | Path, *, report: bool = True) -> Path:
