@@ -113,6 +113,10 @@ def test_an_out_folder_that_is_not_an_output_is_never_replaced(session, tmp_path
     earlier = tmp_path / "earlier"
     res = runner.invoke(app, ["process", str(session), "--out", str(earlier), "--no-report"])
     assert res.exit_code == 0, res.output
+    # A temporary of a killed `vag report` inside it is ours, not the user's.
+    (earlier / ".report.html.some-host~4242.k3j_9x2a.tmp").write_text("<html")
+    res = runner.invoke(app, ["process", str(session), "--out", str(earlier), "--no-report"])
+    assert res.exit_code == 0, res.output
     (earlier / "my notes.txt").write_text("keep")
     res = runner.invoke(app, ["process", str(session), "--out", str(earlier), "--no-report"])
     assert res.exit_code == 1

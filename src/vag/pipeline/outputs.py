@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from vag._atomic import atomic_dir
+from vag._atomic import atomic_dir, target_of
 from vag.errors import VagError
 from vag.pipeline.process import ProcessResult
 
@@ -91,7 +91,8 @@ def check_replaceable(out_dir: Path, *, keep: Sequence[Path] = ()) -> None:
         raise VagError("exists and is not a vag output folder (no vag summary.json); the "
                        "outputs would replace everything in it: give a new or empty folder",
                        path=out_dir)
-    foreign = [name for name in entries if name not in OUTPUT_NAMES]
+    foreign = [name for name in entries if name not in OUTPUT_NAMES
+               and target_of(out_dir / name) is None]  # ours: a killed `vag report`'s
     if foreign:
         listed = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more"
                                            if len(foreign) > 3 else "")
