@@ -127,44 +127,31 @@ def test_a_killed_process_not_yet_reaped_counts_as_dead():
         proc.wait()
 
 
-def test_a_failed_swap_puts_the_old_folder_back(tmp_path, monkeypatch):
+@pytest.mark.parametrize(("call", "renamed", "exc"), [
+    # The new folder onto the target fails (EBUSY, EXDEV, ...): nothing renamed.
+    (2, False, OSError(16, "Device or resource busy")),
+    # Ctrl-C as the old folder's move aside returns (it happened).
+    (1, True, KeyboardInterrupt()),
+])
+def test_a_swap_that_fails_or_is_interrupted_puts_the_old_folder_back(tmp_path, monkeypatch,
+                                                                      call, renamed, exc):
     out = tmp_path / "out"
     with atomic_dir(out) as d:
         (d / "summary.json").write_text('{"old": 1}')
     real = os.replace
     calls = []
 
-    def second_fails(src, dst):
+    def replace(src, dst):
         calls.append(dst)
-        if len(calls) == 2:  # the new folder onto the target: EBUSY, EXDEV, ...
-            raise OSError(16, "Device or resource busy")
-        return real(src, dst)
+        if len(calls) != call:
+            return real(src, dst)
+        if renamed:
+            real(src, dst)
+        raise exc
 
-    monkeypatch.setattr(_atomic.os, "replace", second_fails)
-    with pytest.raises(OSError, match="busy"), atomic_dir(out) as d:
+    monkeypatch.setattr(_atomic.os, "replace", replace)
+    with pytest.raises(type(exc)), atomic_dir(out) as d:
         (d / "summary.json").write_text('{"new": 1}')
     monkeypatch.setattr(_atomic.os, "replace", real)
     assert (out / "summary.json").read_text() == '{"old": 1}'
     assert [p.name for p in tmp_path.iterdir()] == ["out"]  # no .old or .tmp left
-
-
-def test_an_interrupt_just_after_the_old_folder_moved_aside_puts_it_back(tmp_path,
-                                                                         monkeypatch):
-    out = tmp_path / "out"
-    with atomic_dir(out) as d:
-        (d / "summary.json").write_text('{"old": 1}')
-    real = os.replace
-    calls = []
-
-    def interrupted_after_first(src, dst):
-        real(src, dst)
-        calls.append(dst)
-        if len(calls) == 1:  # Ctrl-C as the old folder's rename returns
-            raise KeyboardInterrupt
-
-    monkeypatch.setattr(_atomic.os, "replace", interrupted_after_first)
-    with pytest.raises(KeyboardInterrupt), atomic_dir(out) as d:
-        (d / "summary.json").write_text('{"new": 1}')
-    monkeypatch.setattr(_atomic.os, "replace", real)
-    assert (out / "summary.json").read_text() == '{"old": 1}'
-    assert [p.name for p in tmp_path.iterdir()] == ["out"]
