@@ -72,7 +72,11 @@ def test_set_changes_the_recorded_config(outputs_factory, tmp_path):
     result = runner.invoke(app, ["report", str(out), "--config", str(user)])
     assert result.exit_code == 0, result.output
     html = (out / "report.html").read_text()
-    assert "ξ = 0.3," in html and "lasting stick-slip (at least 5 cycles later than 0.5 s" in html
+    # The counts were made with 7 (the processing's [count]): the text quotes 7, not the
+    # defaults' 5, and says that [count] cannot change here.
+    assert "ξ = 0.3," in html and "lasting stick-slip (at least 7 cycles later than 0.5 s" in html
+    assert "not applied, as a report only redraws" in html
+    assert "count.crepitus_min_cycles = 5 (processed with 7)" in html
 
 
 def test_bad_overrides(outputs_factory):

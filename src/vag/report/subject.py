@@ -129,9 +129,11 @@ def write_subject_report(out_dir: str | Path, *, config: Config | None = None,
         if note:
             notes.append(note)
     config = with_overrides(config, overrides)
+    differ = _differences(processing, config)
+    # The counts and the crepitus verdicts are as processed: quote the rule they used.
+    config = config.replace("count", **processing.count.model_dump())
     lines = model_lines(config)
     outputs, changes = with_model(outputs, config, lines)
-    differ = _differences(processing, config)
     notes += _config_notes(differ, changes)
     figures = _figures(outputs, config, lines, notes)
     page = render("subject.html", **_context(outputs, config, lines, figures, notes,
