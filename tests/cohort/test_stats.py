@@ -128,3 +128,15 @@ def test_to_dict_is_strict_json():
     assert doc["groups"][1]["prevalence"] is None  # empty 30-39 group
     assert doc["logistic"]["method"] == "firth" and doc["logistic"]["computed"] is True
     assert doc["trend"]["computed"] is True and doc["trend"]["z"] < 0
+
+
+def test_sessions_without_goniometer_are_flagged_as_another_crepitus_definition():
+    table = _table([25, 35, 45, 55], [True, False, True, False])
+    table["has_goniometer"] = [True, "false", True, None]
+    notes = cohort_statistics(table, age_bins=BINS).warnings
+    assert [n for n in notes if "without goniometer" in n] == [
+        "1 session(s) without goniometer: their crepitus is from the bursts of the whole "
+        "recording, not from upward motions, so the cohort mixes two definitions"]
+    table["has_goniometer"] = True
+    assert not [n for n in cohort_statistics(table, age_bins=BINS).warnings
+                if "goniometer" in n]

@@ -211,6 +211,13 @@ def cohort_statistics(
     n_unknown_crep = int(((codes >= 0) & ~known_crep).sum())
     if n_unknown_crep:
         notes.append(f"{n_unknown_crep} subject(s) without a crepitus result left out")
+    if "has_goniometer" in table.columns:
+        angle = table["has_goniometer"].map(lambda v: parse_bool(v, "has_goniometer"))
+        n_no_angle = sum(v is False for v in angle)
+        if n_no_angle:
+            notes.append(f"{n_no_angle} session(s) without goniometer: their "
+                         "crepitus is from the bursts of the whole recording, not from "
+                         "upward motions, so the cohort mixes two definitions")
 
     chi = chi_square_test(n_pos, n_total)
     if isinstance(chi, ChiSquareTest) and chi.min_expected < 5:
