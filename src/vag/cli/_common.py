@@ -14,7 +14,7 @@ import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any, TypeVar
+from typing import TYPE_CHECKING, Annotated, Any, NoReturn, TypeVar
 
 import typer
 
@@ -58,16 +58,10 @@ def handle_errors(func: F) -> F:
         except (typer.Exit, typer.Abort, SystemExit):
             raise
         except VagError as exc:
-            if STATE["debug"]:
-                raise
-            err(str(exc))
-            raise typer.Exit(1) from None
+            _fail(str(exc))
         except BrokenPipeError as exc:
             if not _stdout_closed():  # another pipe broke (a worker process's): say so
-                if STATE["debug"]:
-                    raise
-                err(_os_error_text(exc))
-                raise typer.Exit(1) from None
+                _fail(_os_error_text(exc))
             # The reader of our stdout went away (`vag ... | head`): stop quietly, as the
             # Python docs recommend, without a second error when stdout is flushed at exit.
             devnull = os.open(os.devnull, os.O_WRONLY)
@@ -79,18 +73,21 @@ def handle_errors(func: F) -> F:
         except OSError as exc:
             # The system refused (no permission, disk full, not a folder): the user's to
             # fix, named by the path the user gave, not a temporary name beside it.
-            if STATE["debug"]:
-                raise
-            err(_os_error_text(exc))
-            raise typer.Exit(1) from None
+            _fail(_os_error_text(exc))
         except Exception as exc:
-            if STATE["debug"]:
-                raise
-            err(f"internal error: {type(exc).__name__}: {' '.join(str(exc).split())} "
-                "(this is a bug in vag; rerun with --debug for the traceback)")
-            raise typer.Exit(3) from None
+            _fail(f"internal error: {type(exc).__name__}: {' '.join(str(exc).split())} "
+                  "(this is a bug in vag; rerun with --debug for the traceback)", code=3)
 
     return wrapper  # type: ignore[return-value]
+
+
+def _fail(message: str, *, code: int = 1) -> NoReturn:
+    """In an ``except`` clause: the error as one line and exit `code` (with --debug, the
+    exception being handled, traceback and all)."""
+    if STATE["debug"]:
+        raise  # the exception the caller is handling
+    err(message)
+    raise typer.Exit(code) from None
 
 
 def _stdout_closed() -> bool:

@@ -112,7 +112,7 @@ def cohort(
         try:
             cfg = cfg.replace("cohort", age_bins=parse_bins(bins))
         except ConfigError as exc:
-            raise ConfigError(str(exc).removeprefix("replace(): "), path="--bins") from None
+            raise ConfigError(str(exc), path="--bins") from None
     table, rebuilt = load_cohort_table(cohort_dir)
     out_dir = out or cohort_dir
     c = cfg.cohort

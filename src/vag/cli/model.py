@@ -89,7 +89,7 @@ def bifurcation(
         try:
             cfg = cfg.replace("model", damping_ratio=xi)
         except ConfigError as exc:
-            raise ConfigError(str(exc).removeprefix("replace(): "), path="--xi") from None
+            raise ConfigError(str(exc), path="--xi") from None
     params = ModelParams.from_config(cfg.model)
     constant = params.friction_law == "constant"
     # once: for the Stribeck law each call is a bisection on simulation
