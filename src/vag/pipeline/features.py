@@ -58,6 +58,11 @@ class FeatureSettings:
                 band_power_name(self.high_band_hz), "rms", "spectral_centroid_hz")
 
 
+def band_below_nyquist(band: tuple[float, float], sampling_rate: float) -> bool:
+    """Whether a band's power can be measured at `sampling_rate` (NaN otherwise)."""
+    return band[1] <= sampling_rate / 2
+
+
 def band_power_name(band: tuple[float, float]) -> str:
     """``power_50_250_hz`` for the band 50-250 Hz."""
     return f"power_{band[0]:g}_{band[1]:g}_hz"
@@ -231,7 +236,8 @@ class MotionFeatures:
             for lo, hi in (self.s.low_band_hz, self.s.high_band_hz):
                 name = band_power_name((lo, hi))
                 band = (freqs >= lo) & (freqs < hi)
-                out[name] = float(psd[band].sum() * df) if hi <= self.fs / 2 else float("nan")
+                out[name] = (float(psd[band].sum() * df)
+                             if band_below_nyquist((lo, hi), self.fs) else float("nan"))
             pos = freqs > 0
             total = psd[pos].sum()
             out["spectral_centroid_hz"] = (float((freqs[pos] * psd[pos]).sum() / total)

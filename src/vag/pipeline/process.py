@@ -278,12 +278,11 @@ def _process_session(path: str | Path, *, config: Config,
         trace, feats, mic_gaps, clipped = mic_pass(
             session.mic, motions, config, with_features=methods["features"] is not None)
         if feats is not None:
-            nyquist = session.mic.rate / 2
             for lo, hi in (config.features.low_band_hz, config.features.high_band_hz):
-                if hi > nyquist:
+                if not features.band_below_nyquist((lo, hi), session.mic.rate):
                     warnings.append(f"features: the band {lo:g}-{hi:g} Hz reaches above the "
-                                    f"mic's Nyquist frequency ({nyquist:g} Hz); its power "
-                                    "column is empty (NaN)")
+                                    f"mic's Nyquist frequency ({session.mic.rate / 2:g} Hz); "
+                                    "its power column is empty (NaN)")
         trace.update(burst_zoom(session.mic, events, config))
         # 8. Integrity: gaps in either stream, streams whose spans or clocks disagree.
         checked = integrity.check_streams(
