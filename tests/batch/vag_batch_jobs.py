@@ -20,13 +20,16 @@ from pathlib import Path
 import numpy as np
 
 from vag._atomic import atomic_dir
-from vag.batch.discover import effective_config, file_sha256, processing_hash
+from vag.batch.discover import file_sha256
 from vag.errors import ParameterError
 from vag.io import read_session
 
 
 def summary_job(session_path: Path, output_dir: Path, *, config, pipeline, report) -> Path:
-    applied, name = effective_config(config, pipeline)
+    from vag.pipeline import load_pipeline
+
+    definition = load_pipeline(pipeline)
+    applied = definition.apply(config)
     with read_session(session_path) as s:
         mic = s.mic.read()
         subject = s.subject
@@ -38,7 +41,8 @@ def summary_job(session_path: Path, output_dir: Path, *, config, pipeline, repor
         "crepitus": crepitus, "n_events": int(mic.size), "estimated_bifurcation_deg_s": None,
         "warnings": ["one", "two"], "methods": {"detect": {"method": "x"}},
         "config": applied.to_dict(), "config_sha256": applied.sha256,
-        "processing_sha256": processing_hash(config, pipeline)[0], "pipeline": name,
+        "processing_sha256": definition.processing_sha256(applied),
+        "pipeline": definition.name,
         "input": str(session_path), "input_sha256": file_sha256(session_path),
         "vag_version": "test", "created_utc": "2026-01-01T00:00:00Z", "mic_rms": float(
             np.sqrt(np.mean(mic**2))),

@@ -102,26 +102,6 @@ def _inside(path: Path, parent: Path) -> bool:
     return path == parent or parent in path.parents
 
 
-def effective_config(config: Config, pipeline: str | os.PathLike[str]) -> tuple[Config, str]:
-    """The config a pipeline definition runs with, and the definition's name.
-
-    See `processing_hash` for the hash that the definition's outputs record.
-
-    `vag.pipeline.process_session` applies the definition's settings to the config
-    before it records ``config_sha256`` and ``processing_sha256``; old outputs are
-    compared with the latter.
-
-    Raises
-    ------
-    VagError
-        For an unknown pipeline name or an invalid definition file.
-    """
-    from vag.pipeline import load_pipeline
-
-    definition = load_pipeline(pipeline)
-    return definition.apply(config), definition.name
-
-
 def processing_hash(config: Config, pipeline: str | os.PathLike[str]) -> tuple[str, str]:
     """The ``processing_sha256`` and name that outputs of this definition will record.
 
