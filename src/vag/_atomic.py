@@ -25,14 +25,21 @@ _OWNED = re.compile(r"(?P<host>[A-Za-z0-9-]+)~(?P<pid>[0-9]+)\.[^.]+\.(?P<kind>t
                     r"(?:\.[A-Za-z0-9]+)?")
 
 
+def _parse(name: str) -> tuple[str, re.Match[str]] | None:
+    """(NAME, owner match) of a temporary's name ``.NAME.HOST~PID.RANDOM.tmp``, or None."""
+    parts = name.split(".")
+    for i in range(2, len(parts)):
+        match = _OWNED.fullmatch(".".join(parts[i:]))
+        if match:
+            return ".".join(parts[1:i]), match
+    return None
+
+
 def target_of(path: str | os.PathLike[str]) -> Path | None:
     """The target that temporary `path` (``.NAME.HOST~PID.RANDOM.tmp``) stands for."""
     path = Path(path)
-    parts = path.name.split(".")
-    for i in range(2, len(parts)):
-        if _OWNED.fullmatch(".".join(parts[i:])):
-            return path.with_name(".".join(parts[1:i]))
-    return None
+    parsed = _parse(path.name)
+    return None if parsed is None else path.with_name(parsed[0])
 
 
 def _host() -> str:
@@ -81,10 +88,11 @@ def remove_stale_temporaries(path: str | os.PathLike[str]) -> list[Path]:
         return []
     removed = []
     for entry in entries:
-        if not entry.name.startswith(prefix):
+        parsed = _parse(entry.name) if entry.name.startswith(prefix) else None
+        if parsed is None or parsed[0] != path.name:
             continue
-        match = _OWNED.fullmatch(entry.name[len(prefix):])
-        if match is None or match["host"] != host or _alive(int(match["pid"])):
+        match = parsed[1]
+        if match["host"] != host or _alive(int(match["pid"])):
             continue
         stale = Path(entry.path)
         with contextlib.suppress(OSError):
