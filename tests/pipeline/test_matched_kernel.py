@@ -45,3 +45,42 @@ def test_matched_detection_empty_silent_constant(value):
     d = matched_detection(np.full(500, value), 20000.0, plan=plan)
     assert np.all(np.isfinite(d)) and np.all(d >= 0)
     np.testing.assert_allclose(d, _direct(np.full(500, value), plan), atol=1e-9)
+
+
+@pytest.mark.parametrize("n", [3, 300, 6000])
+def test_matched_detection_needed_keeps_the_head_bit_for_bit(n):
+    """With `needed`, d[:needed] is what the whole computation gives, bit for bit; the
+    template's tail is skipped (NaN) only where it lies wholly beyond `needed`."""
+    plan = _plan(20000.0, MATCHED)
+    y = np.random.default_rng(n).standard_normal(n)
+    full = matched_detection(y, 20000.0, plan=plan)
+    tail = slip_template(20000.0, frequency_hz=plan.template_frequency_hz,
+                         damping_ratio=plan.template_damping_ratio).size - 1
+    for needed in sorted({0, 1, max(0, n - tail - 1), max(0, n - tail), n - 1, n}):
+        d = matched_detection(y, 20000.0, plan=plan, needed=needed)
+        head = max(n - tail, 0)
+        assert np.array_equal(d[:max(needed, head)], full[:max(needed, head)])
+        if needed <= head:
+            assert np.all(np.isnan(d[head:]))
+        else:
+            assert np.array_equal(d, full)
+
+
+@pytest.mark.parametrize("rate", [8000.0, 20000.0])
+def test_blocks_equal_with_the_whole_detection_function(rate):
+    """The engine reads no sample of d beyond what it asks for (`needed`): its blocks,
+    interior and last, are those computed with every sample of d."""
+    from vag.pipeline.detectors import _engine
+
+    plan = _plan(rate, MATCHED)
+    x = np.random.default_rng(int(rate)).standard_normal(round(2.5 * plan.block_len))
+    x[::97] += 8.0  # peaks up to the blocks' ends
+
+    def whole(y, sampling_rate, *, plan, needed=None):
+        return matched_detection(y, sampling_rate, plan=plan)
+
+    for a, s, e, b in _engine.block_spans(x.size, plan):
+        got = _engine.process_block(x[a:b], a, s, e, x.size, plan, matched_detection, None)
+        ref = _engine.process_block(x[a:b], a, s, e, x.size, plan, whole, None)
+        for name in ("frame_median", "frame_mad", "frame_flat", "peaks", "onsets", "values"):
+            assert np.array_equal(getattr(got, name), getattr(ref, name)), name

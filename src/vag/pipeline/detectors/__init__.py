@@ -23,8 +23,9 @@ class Detector(NamedTuple):
     Attributes
     ----------
     function : callable
-        ``function(y, sampling_rate, *, plan) -> d``, `d` the same shape as `y`, >= 0,
-        in the units of `y`.
+        ``function(y, sampling_rate, *, plan, needed=None) -> d``, `d` the same shape as
+        `y`, >= 0, in the units of `y`; with `needed`, only ``d[:needed]`` must be
+        computed (the rest may be NaN: the engine never reads it).
     onset_fraction : float or None
         The event time is where `d` last rises through this fraction of the peak before
         the peak (the transient's onset); None: the peak itself marks the onset.

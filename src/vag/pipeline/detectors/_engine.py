@@ -358,8 +358,9 @@ def process_block(x_ext: np.ndarray, ext_start: int, block_start: int, block_sto
     """
     work = work or Workspace()
     y = _bandpass(x_ext, plan.sos, work)
-    d = detection(y, plan.sampling_rate, plan=plan)
     lo, hi = block_start - ext_start, block_stop - ext_start
+    # what is read of d: the block, and the peak window beyond its end (`_window_peaks`)
+    d = detection(y, plan.sampling_rate, plan=plan, needed=min(y.size, hi + plan.separation))
     median, mad = _frame_stats(d[lo:hi], plan.frame_len, work)
     flat = _flat_frames(x_ext, lo, hi, plan.frame_len)
     # the filter and the Hilbert transform ring at the ends of the recording itself

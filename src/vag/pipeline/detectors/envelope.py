@@ -11,7 +11,8 @@ if TYPE_CHECKING:
     from vag.pipeline.detectors._engine import DetectorPlan
 
 
-def envelope_detection(y: np.ndarray, sampling_rate: float, *, plan: DetectorPlan) -> np.ndarray:
+def envelope_detection(y: np.ndarray, sampling_rate: float, *, plan: DetectorPlan,
+                       needed: int | None = None) -> np.ndarray:
     """Instantaneous amplitude ``|y + i H(y)|`` of the band-passed signal.
 
     A slip's damped oscillation ``A exp(-xi w t) sin(w_d t)`` has the smooth envelope
@@ -26,13 +27,15 @@ def envelope_detection(y: np.ndarray, sampling_rate: float, *, plan: DetectorPla
         Hz (unused: the Hilbert transform needs no time scale).
     plan : DetectorPlan
         The detector's derived settings (unused here).
+    needed : int, optional
+        How much of the envelope the caller reads (unused: one FFT gives all of it).
 
     Returns
     -------
     np.ndarray [shape=(n,), float64]
         Envelope, mic units, >= 0.
     """
-    del sampling_rate, plan
+    del sampling_rate, plan, needed
     n = y.size
     if n == 0:
         return np.empty(0, dtype=np.float64)

@@ -50,7 +50,8 @@ def slip_template(
     return np.exp(-decay * t) * np.exp(1j * w_d * t)
 
 
-def matched_detection(y: np.ndarray, sampling_rate: float, *, plan: DetectorPlan) -> np.ndarray:
+def matched_detection(y: np.ndarray, sampling_rate: float, *, plan: DetectorPlan,
+                      needed: int | None = None) -> np.ndarray:
     """Magnitude of the correlation of `y` with the slip template, in amplitude units.
 
     Scaled so that a transient ``A exp(-xi w_n t) cos(w_d t + phi)`` that matches the
@@ -65,11 +66,16 @@ def matched_detection(y: np.ndarray, sampling_rate: float, *, plan: DetectorPlan
         Hz.
     plan : DetectorPlan
         Supplies ``template_frequency_hz`` and ``template_damping_ratio``.
+    needed : int, optional
+        Only ``d[:needed]`` is used (the block engine reads no further than its block's
+        end plus the peak window); where that ends before the last L - 1 samples, which
+        see the zeros beyond `y` and take an inverse FFT and a convolution of their own,
+        those are not computed and left NaN. None: all of `d`.
 
     Returns
     -------
     np.ndarray [shape=(n,)]
-        Detection function, mic units, >= 0.
+        Detection function, mic units, >= 0 (NaN beyond `needed` where not computed).
     """
     n = y.size
     if n == 0:
@@ -98,7 +104,9 @@ def matched_detection(y: np.ndarray, sampling_rate: float, *, plan: DetectorPlan
         if m % 2 == 0:
             spectrum[m // 2] = half[m // 2] * once[m // 2]
         np.abs(fft.ifft(spectrum, overwrite_x=True)[:head], out=d[:head])
-    if head < n:  # the last L - 1 outputs see the zeros beyond n: from y_a's own tail
+    if head < n and needed is not None and needed <= head:
+        d[head:] = np.nan  # not read by the caller
+    elif head < n:  # the last L - 1 outputs see the zeros beyond n: from y_a's own tail
         rotated = -1j * half  # the Hilbert transform: positive frequencies times -i,
         rotated[0] = 0.0  # DC and (for even m) the Nyquist bin dropped
         if m % 2 == 0:
