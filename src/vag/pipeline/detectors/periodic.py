@@ -144,25 +144,26 @@ def local_periods(gaps: np.ndarray, rules: PeriodRules) -> np.ndarray:
     """Per gap, the local period (NaN where the neighbouring gaps show none), s."""
     gaps = np.asarray(gaps, dtype=float)
     out = np.full(gaps.size, np.nan)
+    if gaps.size == 0:
+        return out
     tol = rules.period_tolerance
-    todo = np.ones(gaps.size, dtype=bool)
-    w = 2 * WINDOW_GAPS + 1
-    if gaps.size >= w:  # the usual case at once: full windows of equal gaps
-        windows = np.lib.stride_tricks.sliding_window_view(gaps, w)
-        med = np.median(windows, axis=1)
-        plateau = np.mean(np.abs(windows / med[:, None] - 1.0) <= tol,
-                          axis=1) >= rules.min_periodic_fraction
-        inner = np.arange(WINDOW_GAPS, gaps.size - WINDOW_GAPS)
-        out[inner[plateau]] = med[plateau]
-        todo[inner[plateau]] = False
-    for i in np.flatnonzero(todo):
-        window = gaps[max(0, i - WINDOW_GAPS):i + WINDOW_GAPS + 1]
-        med = float(np.median(window))
-        # the usual case: a plateau of equal gaps (one median, no search)
-        if np.mean(np.abs(window / med - 1.0) <= tol) >= rules.min_periodic_fraction:
-            out[i] = med
-            continue
-        out[i] = harmonic_period(window, tolerance=tol, max_multiple=rules.max_missed + 1,
+    # every gap's window at once, NaN-padded at the ends to 2 WINDOW_GAPS + 1; its median
+    # from the sorted row (NaN sorts last; `np.median` of the window to the bit)
+    lo = np.maximum(np.arange(gaps.size) - WINDOW_GAPS, 0)
+    size = np.minimum(np.arange(gaps.size) + WINDOW_GAPS + 1, gaps.size) - lo
+    at = lo[:, None] + np.arange(2 * WINDOW_GAPS + 1)
+    windows = np.where(at < (lo + size)[:, None], gaps[np.minimum(at, gaps.size - 1)], np.nan)
+    ordered = np.sort(windows, axis=1)
+    rows = np.arange(gaps.size)
+    mid = ordered[rows, size // 2]
+    med = np.where(size % 2, mid, (ordered[rows, (size - 1) // 2] + mid) / 2)
+    # the usual case: a plateau of equal gaps (one median, no search)
+    near = np.abs(windows / med[:, None] - 1.0) <= tol  # the padding: NaN, not near
+    plateau = np.sum(near, axis=1, dtype=np.float64) / size >= rules.min_periodic_fraction
+    out[plateau] = med[plateau]
+    for i in np.flatnonzero(~plateau):
+        out[i] = harmonic_period(windows[i, :size[i]], tolerance=tol,
+                                 max_multiple=rules.max_missed + 1,
                                  min_fraction=rules.min_periodic_fraction,
                                  min_period_s=rules.min_period_s)
     return out

@@ -1,0 +1,67 @@
+"""Vectorised parts of period-aware grouping equal the loops they replace, bit for bit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vag.pipeline.detect import _period_rules, _resolve
+from vag.pipeline.detectors import periodic
+from vag.pipeline.detectors.periodic import WINDOW_GAPS, harmonic_period, local_periods
+
+RULES = _period_rules(_resolve("envelope", {}))
+
+
+def _local_periods_loop(gaps: np.ndarray, rules) -> np.ndarray:
+    """The original formulation: every window on its own."""
+    out = np.full(gaps.size, np.nan)
+    for i in range(gaps.size):
+        window = gaps[max(0, i - WINDOW_GAPS):i + WINDOW_GAPS + 1]
+        med = float(np.median(window))
+        if np.mean(np.abs(window / med - 1.0) <= rules.period_tolerance) >= \
+                rules.min_periodic_fraction:
+            out[i] = med
+            continue
+        out[i] = harmonic_period(window, tolerance=rules.period_tolerance,
+                                 max_multiple=rules.max_missed + 1,
+                                 min_fraction=rules.min_periodic_fraction,
+                                 min_period_s=rules.min_period_s)
+    return out
+
+
+def _train_gaps(rng: np.random.Generator, n: int) -> np.ndarray:
+    """Gaps of a drifting train with missed slips (2 and 3 periods), jitter, and stretches
+    of random gaps (no period)."""
+    period = 0.009 * np.exp(np.cumsum(rng.normal(0, 0.02, n)))
+    k = rng.choice([1, 1, 1, 1, 2, 3], n)
+    gaps = k * period * (1 + rng.normal(0, 0.03, n))
+    noisy = rng.random(n) < 0.2
+    gaps[noisy] = rng.uniform(0.002, 0.05, noisy.sum())
+    return np.round(gaps, 5)  # ties between gaps, as onsets on the sample grid give
+
+
+@pytest.mark.parametrize("n", [0, 1, 2, 3, 8, 16, 17, 18, 34, 35, 200, 1000])
+@pytest.mark.parametrize("seed", range(3))
+def test_local_periods_equal_the_loop(n, seed):
+    gaps = _train_gaps(np.random.default_rng(seed * 1000 + n), n)
+    assert np.array_equal(local_periods(gaps, RULES), _local_periods_loop(gaps, RULES),
+                          equal_nan=True)
+
+
+@pytest.mark.parametrize("gaps", [np.full(40, 0.01), np.full(5, 0.01), np.full(20, 1e-3),
+                                  np.array([0.01, 0.02, 0.03, 0.05, 0.08, 0.13, 0.21])])
+def test_local_periods_constant_and_edge_cases(gaps):
+    got = local_periods(gaps, RULES)
+    assert np.array_equal(got, _local_periods_loop(gaps, RULES), equal_nan=True)
+    if np.ptp(gaps) == 0:
+        assert np.all(got == gaps[0])
+
+
+def test_local_periods_rules_matter():
+    """Other tolerances and fractions go through the same vectorised path."""
+    gaps = _train_gaps(np.random.default_rng(5), 300)
+    for tol, frac in [(0.05, 0.5), (0.2, 0.8), (0.12, 0.6)]:
+        rules = periodic.PeriodRules(**{**RULES.__dict__, "period_tolerance": tol,
+                                        "min_periodic_fraction": frac})
+        assert np.array_equal(local_periods(gaps, rules), _local_periods_loop(gaps, rules),
+                              equal_nan=True)
