@@ -65,3 +65,56 @@ def test_local_periods_rules_matter():
                                         "min_periodic_fraction": frac})
         assert np.array_equal(local_periods(gaps, rules), _local_periods_loop(gaps, rules),
                               equal_nan=True)
+
+
+def _burst_loop(rt, idx, k, fits, times, weak, scores, rules, *, regular):
+    """The original `_burst`: one tuple per gap."""
+    gaps = np.diff(rt)
+    members, slots = [], []
+    for i in range(gaps.size):
+        members.append((float(rt[i]), int(idx[i])))
+        if fits[i] and k[i] >= 2:
+            fill = periodic._fill(rt[i], rt[i + 1], int(k[i]), times, weak, scores, rules)
+            members += fill
+            slots += fill
+    members.append((float(rt[-1]), int(idx[-1])))
+    found = sum(1 for _, c in slots if c >= 0)
+    if found < rules.min_found_fraction * len(slots):
+        if not regular:
+            return [], False
+        members = [m for m in members if m[1] >= 0]
+        slots = []
+    return members, (not regular) or bool(slots)
+
+
+def _candidates(rng: np.random.Generator, n: int, weak_boost: float = RULES.gate + 1):
+    """Candidate times (a train every ~9 ms, some slips weak, background peaks), scores,
+    and the events (score above 5) among them; the weak slips score `weak_boost` + noise
+    (above the gate by default: a burst's empty slots are found)."""
+    train = np.round(np.cumsum(0.009 * (1 + rng.normal(0, 0.03, n))), 5)
+    noise = np.round(rng.uniform(0, train[-1], n // 2), 5)
+    times = np.sort(np.concatenate((train, noise)))
+    boost = np.isin(times, train) * rng.choice([weak_boost, 8], times.size)
+    scores = rng.normal(0, 1, times.size) + boost
+    strong = np.flatnonzero(scores > 5)
+    assert strong.size > 20
+    return times, scores, strong
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("regular", [True, False])
+def test_burst_equals_the_loop(seed, regular):
+    rng = np.random.default_rng(seed)
+    times, scores, strong = _candidates(rng, 300, RULES.gate + 1 if seed % 2 else 1.0)
+    weak = np.flatnonzero(scores > RULES.gate)
+    for size in (2, 3, 20, strong.size):
+        idx = strong[:size]
+        rt = times[idx]
+        gaps = np.diff(rt)
+        k = np.rint(gaps / 0.009).astype(int)
+        fits = (k >= 1) & (k <= RULES.max_missed + 1) & (rng.random(gaps.size) < 0.9)
+        got = periodic._burst(rt, idx, k, fits, times, weak, scores, RULES, regular=regular)
+        ref = _burst_loop(rt, idx, k, fits, times, weak, scores, RULES, regular=regular)
+        assert got == ref
+        assert [type(t) for t, _ in got[0]] == [type(t) for t, _ in ref[0]]
+

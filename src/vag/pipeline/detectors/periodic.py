@@ -467,16 +467,17 @@ def _burst(rt: np.ndarray, idx: np.ndarray, k: np.ndarray, fits: np.ndarray,
            regular: bool) -> tuple[list[tuple[float, int]], bool]:
     """The slips of a run of events with gaps of `k` periods (empty when it is no burst)
     and whether it was counted by its period."""
-    gaps = np.diff(rt)
+    events = list(zip(rt.tolist(), idx.tolist(), strict=True))
     members: list[tuple[float, int]] = []
     slots: list[tuple[float, int]] = []
-    for i in range(gaps.size):
-        members.append((float(rt[i]), int(idx[i])))
-        if fits[i] and k[i] >= 2:
-            fill = _fill(rt[i], rt[i + 1], int(k[i]), times, weak, scores, rules)
-            members += fill
-            slots += fill
-    members.append((float(rt[-1]), int(idx[-1])))
+    start = 0
+    for i in np.flatnonzero(fits & (k >= 2)).tolist():  # the gaps that hold missed slips
+        members += events[start:i + 1]
+        fill = _fill(rt[i], rt[i + 1], int(k[i]), times, weak, scores, rules)
+        members += fill
+        slots += fill
+        start = i + 1
+    members += events[start:]
     # The evidence for a train is in its gaps: where stick-slip put a slip below the
     # threshold there is mostly a weaker peak; random events leave the slots empty.
     found = sum(1 for _, c in slots if c >= 0)
