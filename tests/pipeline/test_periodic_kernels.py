@@ -118,3 +118,46 @@ def test_burst_equals_the_loop(seed, regular):
         assert got == ref
         assert [type(t) for t, _ in got[0]] == [type(t) for t, _ in ref[0]]
 
+
+def _assemble_loop(times, strong, bursts, counted):
+    """The original `_assemble`: rows of Python tuples, sorted."""
+    bursts, counted = periodic._merge(bursts, counted)
+    rows, in_burst = [], set()
+    for b, members in enumerate(bursts):
+        for t, c in members:
+            rows.append((t, c, b))
+            if c >= 0:
+                in_burst.add(c)
+    rows += [(float(times[c]), int(c), -1) for c in strong if int(c) not in in_burst]
+    rows.sort(key=lambda r: (r[0], r[1]))
+    if not rows:
+        empty = np.empty(0, dtype=np.int64)
+        return periodic.TrackedEvents(np.empty(0), empty, empty.copy(), ())
+    return periodic.TrackedEvents(np.array([r[0] for r in rows]),
+                                  np.array([r[1] for r in rows], dtype=np.int64),
+                                  np.array([r[2] for r in rows], dtype=np.int64),
+                                  tuple(counted))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_assemble_equals_the_loop(seed):
+    rng = np.random.default_rng(seed)
+    times, _, strong = _candidates(rng, 200)
+    cases = [([], []), ([[(float(times[strong[0]]), int(strong[0]))]], ["events"])]
+    bursts, counted = [], []
+    for _ in range(rng.integers(1, 6)):  # overlapping bursts, inferred slips, equal times
+        pick = np.sort(rng.choice(times.size, rng.integers(3, 40), replace=False))
+        members = [(float(times[c]), int(c)) for c in pick]
+        members += [(float(t), -1) for t in np.round(rng.uniform(0, times[-1], 5), 4)]
+        members += [(members[0][0], -1)]
+        bursts.append(members)
+        counted.append(str(rng.choice(["events", "period", "periodicity"])))
+    cases.append((bursts, counted))
+    for bursts, counted in cases:
+        for s in (strong, strong[:0]):
+            got = periodic._assemble(times, s, [list(m) for m in bursts], list(counted))
+            ref = _assemble_loop(times, s, [list(m) for m in bursts], list(counted))
+            for name in ("times_s", "candidate", "burst_ids"):
+                a, b = getattr(got, name), getattr(ref, name)
+                assert a.dtype == b.dtype and np.array_equal(a, b), name
+            assert got.counted_by == ref.counted_by

@@ -516,22 +516,17 @@ def _assemble(times: np.ndarray, strong: np.ndarray, bursts: list[list[tuple[flo
               counted: list[str]) -> TrackedEvents:
     """Merge bursts that overlap; list every event (isolated strong ones too)."""
     bursts, counted = _merge(bursts, counted)
-    rows: list[tuple[float, int, int]] = []
-    in_burst: set[int] = set()
-    for b, members in enumerate(bursts):
-        for t, c in members:
-            rows.append((t, c, b))
-            if c >= 0:
-                in_burst.add(c)
-    rows += [(float(times[c]), int(c), -1) for c in strong if int(c) not in in_burst]
-    rows.sort(key=lambda r: (r[0], r[1]))
-    if not rows:
-        empty = np.empty(0, dtype=np.int64)
-        return TrackedEvents(np.empty(0), empty, empty.copy(), ())
-    arr_t = np.array([r[0] for r in rows])
-    arr_c = np.array([r[1] for r in rows], dtype=np.int64)
-    arr_b = np.array([r[2] for r in rows], dtype=np.int64)
-    return TrackedEvents(times_s=arr_t, candidate=arr_c, burst_ids=arr_b,
+    members = list(itertools.chain.from_iterable(bursts))
+    t_in = np.array([t for t, _ in members], dtype=float)
+    c_in = np.array([c for _, c in members], dtype=np.int64)
+    b_in = np.repeat(np.arange(len(bursts), dtype=np.int64), [len(m) for m in bursts])
+    strong = np.asarray(strong, dtype=np.int64)
+    alone = strong[~np.isin(strong, c_in[c_in >= 0])]  # strong events in no burst
+    t = np.concatenate((t_in, times[alone]))
+    c = np.concatenate((c_in, alone))
+    b = np.concatenate((b_in, np.full(alone.size, -1, dtype=np.int64)))
+    order = np.lexsort((c, t))  # by time, then candidate; stable (as sorted() was)
+    return TrackedEvents(times_s=t[order], candidate=c[order], burst_ids=b[order],
                          counted_by=tuple(counted))
 
 
