@@ -161,3 +161,80 @@ def test_assemble_equals_the_loop(seed):
                 a, b = getattr(got, name), getattr(ref, name)
                 assert a.dtype == b.dtype and np.array_equal(a, b), name
             assert got.counted_by == ref.counted_by
+
+
+def _periodicity_bursts_loop(times, seeds, weak, scores, rules, covered):
+    """The original `_periodicity_bursts`: the frames tested one by one."""
+    wt = times[seeds]
+    if rules.periodicity_min_events == 0 or wt.size < rules.periodicity_min_events:
+        return []
+    win = rules.periodicity_window_s
+    hop = win / 2
+    starts = np.arange(wt[0], wt[-1], hop)
+    lo = np.searchsorted(wt, starts, side="left")
+    hi = np.searchsorted(wt, starts + win, side="left")
+    frames: list[tuple[float, float, float]] = []  # (start, end, period) of periodic frames
+    span_lo = np.array([c[0] for c in covered])
+    span_hi = np.array([c[1] for c in covered])
+    for a, i, j in zip(starts, lo, hi, strict=True):
+        if j - i < rules.periodicity_min_events or np.any((span_lo <= a)
+                                                          & (span_hi >= a + win)):
+            continue
+        period, share = periodic._frame_period(wt[i:j], rules)
+        if share >= rules.periodicity_min_fraction:
+            frames.append((float(a), float(a + win), period))
+    stretches: list[list[tuple[float, float, float]]] = []
+    for f in frames:
+        if stretches and f[0] <= stretches[-1][-1][1] and abs(
+                f[2] / stretches[-1][-1][2] - 1) <= 2 * rules.period_tolerance:
+            stretches[-1].append(f)
+        else:
+            stretches.append([f])
+    out = []
+    for st in stretches:
+        a, b = st[0][0], st[-1][1]
+        i, j = np.searchsorted(wt, [a, b])
+        idx = seeds[i:j]
+        t = times[idx]
+        # the local period: that of the frames around (it drifts with the speed)
+        centres = np.array([0.5 * (f[0] + f[1]) for f in st])
+        local = np.interp(t, centres, [f[2] for f in st])
+        # the gated candidates on the grid: with a neighbour one period before or after
+        d = np.abs(t[:, None] - t[None, :])
+        tol = np.minimum(rules.slot_tolerance_s, rules.period_tolerance * local)
+        on = (np.abs(d - local[:, None]) <= tol[:, None]).any(axis=1)
+        idx, t, local = idx[on], t[on], local[on]
+        if idx.size < rules.min_events:
+            continue
+        members: list[tuple[float, int]] = []
+        slots: list[tuple[float, int]] = []
+        for n in range(idx.size - 1):
+            members.append((float(t[n]), int(idx[n])))
+            ratio = (t[n + 1] - t[n]) / (0.5 * (local[n] + local[n + 1]))
+            k = round(ratio)
+            # only a gap of whole periods holds missed slips (others are left as they are)
+            if 2 <= k <= rules.max_missed + 1 and abs(ratio - k) <= rules.period_tolerance:
+                fill = periodic._fill(t[n], t[n + 1], k, times, weak, scores, rules)
+                members += fill
+                slots += fill
+        members.append((float(t[-1]), int(idx[-1])))
+        found = sum(1 for _, c in slots if c >= 0)
+        if slots and found < rules.min_found_fraction * len(slots):
+            continue
+        out.append(members)
+    return out
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_periodicity_bursts_equal_the_loop(seed):
+    rng = np.random.default_rng(seed)
+    times, scores, _ = _candidates(rng, 600, RULES.gate + 1 if seed % 2 else 1.0)
+    seeds = np.flatnonzero(scores > RULES.periodicity_gate)
+    weak = np.flatnonzero(scores > RULES.gate)
+    spans = np.sort(rng.uniform(times[0], times[-1], (3, 2)), axis=1)
+    for covered in ([], [tuple(s) for s in spans], [(times[0], times[-1])]):
+        got = periodic._periodicity_bursts(times, seeds, weak, scores, RULES, covered)
+        ref = _periodicity_bursts_loop(times, seeds, weak, scores, RULES, covered)
+        assert got == ref
+        if seed == 0 and not covered:
+            assert got  # the train is found

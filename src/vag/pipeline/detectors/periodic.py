@@ -589,10 +589,12 @@ def _periodicity_bursts(times: np.ndarray, seeds: np.ndarray, weak: np.ndarray,
     frames: list[tuple[float, float, float]] = []  # (start, end, period) of periodic frames
     span_lo = np.array([c[0] for c in covered])
     span_hi = np.array([c[1] for c in covered])
-    for a, i, j in zip(starts, lo, hi, strict=True):
-        if j - i < rules.periodicity_min_events or np.any((span_lo <= a)
-                                                          & (span_hi >= a + win)):
-            continue
+    inside = np.zeros(starts.size, dtype=bool)  # frames within a covered span
+    for n in range(0, starts.size, 4096):  # bounded memory: 4096 frames x spans at a time
+        a = starts[n:n + 4096, None]
+        inside[n:n + 4096] = np.any((span_lo <= a) & (span_hi >= a + win), axis=1)
+    busy = (hi - lo >= rules.periodicity_min_events) & ~inside
+    for a, i, j in zip(starts[busy], lo[busy], hi[busy], strict=True):
         period, share = _frame_period(wt[i:j], rules)
         if share >= rules.periodicity_min_fraction:
             frames.append((float(a), float(a + win), period))
