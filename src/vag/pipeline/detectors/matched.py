@@ -97,7 +97,8 @@ def matched_detection(y: np.ndarray, sampling_rate: float, *, plan: DetectorPlan
         # the template's conjugate spectrum, in one product: doubling is exact, so
         # half x (2 conj H) is bit for bit (2 half) x conj H; the zero half is not multiplied.
         top = (m + 1) // 2
-        spectrum = np.zeros(m, dtype=complex)
+        spectrum = np.empty(m, dtype=complex)
+        spectrum[top:] = 0.0  # the negative frequencies (and the Nyquist bin, set below)
         once, twice = _conj_spectra(h, m)
         spectrum[0] = half[0] * once[0]
         np.multiply(half[1:top], twice[1:top], out=spectrum[1:top])
