@@ -127,3 +127,23 @@ def test_envelope_beyond_float32_range(scale):
     with np.errstate(over="raise"):
         d = envelope_detection(y * scale, 20_000.0, plan=None)
     assert np.allclose(d[500:-500] / scale, 2.0, rtol=1e-6)
+
+
+@pytest.mark.parametrize("method", ["envelope", "matched"])
+def test_noise_levels_given_once_change_nothing(method):
+    from vag.pipeline.detect import _plan, _resolve
+    from vag.pipeline.detectors import DETECTORS
+
+    plan = _plan(8000.0, _resolve(method, {}))
+    x = np.random.default_rng(3).standard_normal(3 * plan.block_len)
+    x[::301] += 6.0
+    det = DETECTORS[method]
+    c = _engine.collect(_engine.process_block(x[a:b], a, s, e, x.size, plan, det.function,
+                                              det.onset_fraction)
+                        for a, s, e, b in _engine.block_spans(x.size, plan))
+    levels = _engine.noise_levels(c, plan)
+    for got, ref in zip(_engine.finalize(c, plan, levels=levels), _engine.finalize(c, plan),
+                        strict=True):
+        assert np.array_equal(got, ref)
+    assert np.array_equal(_engine.candidate_scores(c, plan, levels=levels),
+                          _engine.candidate_scores(c, plan))

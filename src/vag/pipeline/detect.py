@@ -170,10 +170,11 @@ def _run(read: Callable[[int, int], np.ndarray], n_samples: int, plan: engine.De
     cand = engine.collect(outputs)
     if exclude_s:  # BAD annotations: no events there, and left out of the noise floor
         cand = exclude_spans(cand, exclude_s, plan, starting_time_s=starting_time_s)
-    keep, sigma = engine.finalize(cand, plan)
+    levels = engine.noise_levels(cand, plan) if cand.peaks.size else None  # once for both
+    keep, sigma = engine.finalize(cand, plan, levels=levels)
     rate = plan.sampling_rate
     cand_times = starting_time_s + cand.onsets / rate
-    tracked = track_bursts(cand_times, engine.candidate_scores(cand, plan), keep,
+    tracked = track_bursts(cand_times, engine.candidate_scores(cand, plan, levels=levels), keep,
                            _period_rules(p), span_s=(starting_time_s + plan.edge / rate,
                                                      starting_time_s + (n_samples - plan.edge)
                                                      / rate))

@@ -448,15 +448,18 @@ def noise_levels(c: Candidates, plan: DetectorPlan) -> tuple[np.ndarray, np.ndar
             MAD_TO_SIGMA * _noise_quantile(c.frame_mad, silent, plan))
 
 
-def finalize(c: Candidates, plan: DetectorPlan) -> tuple[np.ndarray, np.ndarray]:
+def finalize(c: Candidates, plan: DetectorPlan, *,
+             levels: tuple[np.ndarray, np.ndarray] | None = None
+             ) -> tuple[np.ndarray, np.ndarray]:
     """Indices into the candidates that are events, and the noise sd at each candidate.
 
     A candidate is a slip event when its peak exceeds the noise baseline by more than
-    `threshold_sigma` robust standard deviations of the noise.
+    `threshold_sigma` robust standard deviations of the noise. `levels`: the
+    `noise_levels` of `c` when already computed.
     """
     if c.peaks.size == 0:
         return np.empty(0, dtype=np.int64), np.empty(0)
-    base_frames, sigma_frames = noise_levels(c, plan)
+    base_frames, sigma_frames = noise_levels(c, plan) if levels is None else levels
     frame = c.peaks // plan.frame_len
     sigma = np.maximum(sigma_frames[frame], SILENCE_FRACTION * c.peak_abs)
     keep = np.flatnonzero((c.values > base_frames[frame] + plan.threshold_sigma * sigma)
@@ -464,12 +467,14 @@ def finalize(c: Candidates, plan: DetectorPlan) -> tuple[np.ndarray, np.ndarray]
     return keep, sigma
 
 
-def candidate_scores(c: Candidates, plan: DetectorPlan) -> np.ndarray:
+def candidate_scores(c: Candidates, plan: DetectorPlan, *,
+                     levels: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """Each candidate's peak above the noise baseline in robust noise sds (-inf in digital
-    silence or where the noise is undefined): what period-aware bursts gate on."""
+    silence or where the noise is undefined): what period-aware bursts gate on.
+    `levels`: the `noise_levels` of `c` when already computed."""
     if c.peaks.size == 0:
         return np.empty(0)
-    base_frames, sigma_frames = noise_levels(c, plan)
+    base_frames, sigma_frames = noise_levels(c, plan) if levels is None else levels
     frame = c.peaks // plan.frame_len
     sigma = np.maximum(sigma_frames[frame], SILENCE_FRACTION * c.peak_abs)
     with np.errstate(invalid="ignore", divide="ignore"):
