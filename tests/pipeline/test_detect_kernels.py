@@ -65,14 +65,16 @@ def _peaks_reference(d: np.ndarray, lo: int, hi: int, sep: int) -> np.ndarray:
     return np.asarray(out, dtype=np.int64)
 
 
-@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("seed", range(30))
 def test_window_peaks_match_the_definition(seed):
     rng = np.random.default_rng(seed)
     n = int(rng.integers(1, 400))
     d = np.round(np.abs(rng.standard_normal(n)), 1)  # plateaus and equal peaks
+    d[rng.random(n) < 0.1] = 0.0  # zeros (no peak there)
     lo, hi = sorted(int(v) for v in rng.integers(0, n + 1, 2))
-    got = _engine._window_peaks(d, lo, hi, 3)
-    assert np.array_equal(got, _peaks_reference(d, lo, hi, 3))
+    for sep in (1, 3, 20):
+        got = _engine._window_peaks(d, lo, hi, sep)
+        assert np.array_equal(got, _peaks_reference(d, lo, hi, sep))
 
 
 def test_envelope_of_a_tone_and_edge_cases():
@@ -147,3 +149,39 @@ def test_noise_levels_given_once_change_nothing(method):
         assert np.array_equal(got, ref)
     assert np.array_equal(_engine.candidate_scores(c, plan, levels=levels),
                           _engine.candidate_scores(c, plan))
+
+
+def _flat_frames_reference(x: np.ndarray, lo: int, hi: int, frame_len: int) -> np.ndarray:
+    """The original formulation: the mean of the repeats per frame."""
+    core = x[lo:hi]
+    if core.size == 0:
+        return np.zeros(0, dtype=bool)
+    before = x[lo - 1] if lo > 0 else np.nan
+    same = np.concatenate(([core[0] == before], core[1:] == core[:-1]))
+    n_full = core.size // frame_len
+    fractions = list(same[:n_full * frame_len].reshape(n_full, frame_len).mean(axis=1))
+    if core.size > n_full * frame_len:
+        fractions.append(same[n_full * frame_len:].mean())
+    return np.asarray(fractions) > _engine.FLAT_FRACTION
+
+
+@pytest.mark.parametrize("seed", range(8))
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_flat_frames_equal_the_reference(seed, dtype):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 3000))
+    x = rng.standard_normal(n).astype(dtype)
+    for a, b in sorted(rng.integers(0, n, (4, 2)).tolist()):  # stretches of silence
+        x[a:b + 1] = x[a]
+    frame = int(rng.choice([1, 7, 10, 50]))
+    for lo, hi in [(0, n), (1, n), (0, 1), (n // 3, n - n // 5), (n - 1, n)]:
+        got = _engine._flat_frames(x, lo, hi, frame)
+        assert np.array_equal(got, _flat_frames_reference(x, lo, hi, frame))
+
+
+def test_flat_frames_share_at_the_threshold():
+    """9 repeats in 10 is not more than 90 %, 10 in 10 is, whatever rounding gives."""
+    x = np.array([1.0, 2.0] + [2.0] * 8 + [3.0] + [3.0] * 9 + [3.0] * 10)
+    assert np.array_equal(_engine._flat_frames(x, 0, 30, 10), [False, False, True])
+    assert np.array_equal(_engine._flat_frames(x, 0, 30, 10),
+                          _flat_frames_reference(x, 0, 30, 10))

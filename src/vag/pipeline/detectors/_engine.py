@@ -255,8 +255,10 @@ def _window_peaks(d: np.ndarray, lo: int, hi: int, sep: int) -> np.ndarray:
     if seg.size == 1:
         idx = np.flatnonzero(seg > 0)
     else:  # beyond both ends of the window counts as -inf
-        inner = seg[1:-1]
-        idx = np.flatnonzero((inner > seg[:-2]) & (inner >= seg[2:]) & (inner > 0)) + 1
+        # rising into a sample and not rising out of it (d is finite: not below the next)
+        rise = seg[1:] > seg[:-1]
+        idx = np.flatnonzero(rise[:-1] > rise[1:]) + 1
+        idx = idx[seg[idx] > 0]
         head = [0] if seg[0] >= seg[1] and seg[0] > 0 else []
         tail = [seg.size - 1] if seg[-1] > seg[-2] and seg[-1] > 0 else []
         if head or tail:
@@ -340,13 +342,18 @@ def _flat_frames(x: np.ndarray, lo: int, hi: int, frame_len: int) -> np.ndarray:
     core = x[lo:hi]
     if core.size == 0:
         return np.zeros(0, dtype=bool)
-    before = x[lo - 1] if lo > 0 else np.nan
-    same = np.concatenate(([core[0] == before], core[1:] == core[:-1]))
+    same = np.empty(core.size, dtype=bool)
+    same[0] = lo > 0 and x[lo - 1] == core[0]
+    np.equal(core[1:], core[:-1], out=same[1:])
     n_full = core.size // frame_len
-    fractions = list(same[:n_full * frame_len].reshape(n_full, frame_len).mean(axis=1))
+    # the share of repeats per frame, as the frame's mean of `same` (a float64 sum of
+    # zeros and ones over its length) would give it
+    counts = np.count_nonzero(same[:n_full * frame_len].reshape(n_full, frame_len), axis=1)
+    fractions = counts / frame_len
     if core.size > n_full * frame_len:
-        fractions.append(same[n_full * frame_len:].mean())
-    return np.asarray(fractions) > FLAT_FRACTION
+        rest = same[n_full * frame_len:]
+        fractions = np.append(fractions, np.count_nonzero(rest) / rest.size)
+    return fractions > FLAT_FRACTION
 
 
 def process_block(x_ext: np.ndarray, ext_start: int, block_start: int, block_stop: int,
