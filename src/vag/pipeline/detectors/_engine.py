@@ -326,15 +326,16 @@ def _row_medians(f: np.ndarray, *, in_place: bool = False) -> np.ndarray:
     With `in_place`, `f` (C-contiguous) is partitioned itself instead of a copy.
     """
     h = f.shape[1] // 2
-    kth = h if f.shape[1] % 2 else (h - 1, h)
+    # one selection: for an even width the lower middle is the largest of the lower half
+    # (numpy's partition at two kth is several times slower than at one)
     if in_place:
-        f.partition(kth, axis=1)
+        f.partition(h, axis=1)
         part = f
     else:
-        part = np.partition(f, kth, axis=1)
+        part = np.partition(f, h, axis=1)
     if f.shape[1] % 2:
         return part[:, h].copy()
-    return (part[:, h - 1] + part[:, h]) / 2
+    return (part[:, :h].max(axis=1) + part[:, h]) / 2
 
 
 def _flat_frames(x: np.ndarray, lo: int, hi: int, frame_len: int) -> np.ndarray:
