@@ -143,27 +143,30 @@ def harmonic_period(gaps: np.ndarray, *, tolerance: float, max_multiple: int,
 def local_periods(gaps: np.ndarray, rules: PeriodRules) -> np.ndarray:
     """Per gap, the local period (NaN where the neighbouring gaps show none), s."""
     gaps = np.asarray(gaps, dtype=float)
-    out = np.full(gaps.size, np.nan)
-    if gaps.size == 0:
+    n = gaps.size
+    out = np.full(n, np.nan)
+    if n == 0:
         return out
     tol = rules.period_tolerance
     # every gap's window at once, NaN-padded at the ends to 2 WINDOW_GAPS + 1; its median
     # from the sorted row (NaN sorts last; `np.median` of the window to the bit)
-    lo = np.maximum(np.arange(gaps.size) - WINDOW_GAPS, 0)
-    size = np.minimum(np.arange(gaps.size) + WINDOW_GAPS + 1, gaps.size) - lo
-    at = lo[:, None] + np.arange(2 * WINDOW_GAPS + 1)
-    windows = np.where(at < (lo + size)[:, None], gaps[np.minimum(at, gaps.size - 1)], np.nan)
+    padded = np.concatenate((np.full(WINDOW_GAPS, np.nan), gaps, np.full(WINDOW_GAPS, np.nan)))
+    windows = np.lib.stride_tricks.as_strided(padded, (n, 2 * WINDOW_GAPS + 1),
+                                              (padded.itemsize, padded.itemsize),
+                                              writeable=False)
+    i = np.arange(n)
+    size = np.minimum(i, WINDOW_GAPS) + np.minimum(n - 1 - i, WINDOW_GAPS) + 1
     ordered = np.sort(windows, axis=1)
-    rows = np.arange(gaps.size)
-    mid = ordered[rows, size // 2]
-    med = np.where(size % 2, mid, (ordered[rows, (size - 1) // 2] + mid) / 2)
+    med = ordered[i, size // 2]
+    even = np.flatnonzero(size % 2 == 0)  # at the ends only
+    med[even] = (ordered[even, size[even] // 2 - 1] + med[even]) / 2
     # the usual case: a plateau of equal gaps (one median, no search)
     near = np.abs(windows / med[:, None] - 1.0) <= tol  # the padding: NaN, not near
-    plateau = np.sum(near, axis=1, dtype=np.float64) / size >= rules.min_periodic_fraction
+    plateau = np.count_nonzero(near, axis=1) / size >= rules.min_periodic_fraction
     out[plateau] = med[plateau]
-    for i in np.flatnonzero(~plateau):
-        out[i] = harmonic_period(windows[i, :size[i]], tolerance=tol,
-                                 max_multiple=rules.max_missed + 1,
+    for j in np.flatnonzero(~plateau).tolist():
+        out[j] = harmonic_period(gaps[max(0, j - WINDOW_GAPS):j + WINDOW_GAPS + 1],
+                                 tolerance=tol, max_multiple=rules.max_missed + 1,
                                  min_fraction=rules.min_periodic_fraction,
                                  min_period_s=rules.min_period_s)
     return out
