@@ -67,6 +67,35 @@ def test_local_periods_rules_matter():
                               equal_nan=True)
 
 
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("params", [(0.1, 3, 0.6, 0.002), (0.05, 8, 0.5, 0.001),
+                                    (0.2, 1, 0.3, 0.004), (0.12, 4, 0.05, 0.0)])
+def test_harmonic_periods_equal_harmonic_period(seed, params):
+    """The batched search equals `harmonic_period` row by row: windows of 1-17 gaps,
+    NaN-padded on either side, some with no period, some whose gaps all fall below the
+    shortest period; rows handled a few at a time and all at once."""
+    tol, multiple, fraction, shortest = params
+    rng = np.random.default_rng(seed)
+    rows, sizes = [], []
+    for _ in range(60):
+        size = int(rng.integers(1, 2 * WINDOW_GAPS + 2))
+        gaps = _train_gaps(rng, size) if rng.random() < 0.7 else rng.uniform(1e-4, 0.05, size)
+        if rng.random() < 0.1:
+            gaps = np.full(size, 0.0005)  # all below the shortest period
+        pad = np.full(2 * WINDOW_GAPS + 1 - size, np.nan)
+        rows.append(np.concatenate((pad, gaps) if rng.random() < 0.5 else (gaps, pad)))
+        sizes.append(size)
+    windows, sizes = np.array(rows), np.array(sizes)
+    kwargs = {"tolerance": tol, "max_multiple": multiple, "min_fraction": fraction,
+              "min_period_s": shortest}
+    ref = [harmonic_period(w[~np.isnan(w)], **kwargs) for w in windows]
+    for at_once in (1, 7, 256):
+        got = periodic._harmonic_periods(windows, sizes, rows_at_once=at_once, **kwargs)
+        assert np.array_equal(got, ref, equal_nan=True)
+    assert np.isfinite(ref).sum() > 10
+    assert fraction < 0.3 or np.isnan(ref).sum() > 3  # windows without a period too
+
+
 def _burst_loop(rt, idx, k, fits, times, weak, scores, rules, *, regular):
     """The original `_burst`: one tuple per gap."""
     gaps = np.diff(rt)

@@ -164,11 +164,49 @@ def local_periods(gaps: np.ndarray, rules: PeriodRules) -> np.ndarray:
     near = np.abs(windows / med[:, None] - 1.0) <= tol  # the padding: NaN, not near
     plateau = np.count_nonzero(near, axis=1) / size >= rules.min_periodic_fraction
     out[plateau] = med[plateau]
-    for j in np.flatnonzero(~plateau).tolist():
-        out[j] = harmonic_period(gaps[max(0, j - WINDOW_GAPS):j + WINDOW_GAPS + 1],
-                                 tolerance=tol, max_multiple=rules.max_missed + 1,
-                                 min_fraction=rules.min_periodic_fraction,
-                                 min_period_s=rules.min_period_s)
+    rest = np.flatnonzero(~plateau)
+    if rest.size:  # the search, all windows at once
+        out[rest] = _harmonic_periods(windows[rest], size[rest], tolerance=tol,
+                                      max_multiple=rules.max_missed + 1,
+                                      min_fraction=rules.min_periodic_fraction,
+                                      min_period_s=rules.min_period_s)
+    return out
+
+
+def _harmonic_periods(windows: np.ndarray, size: np.ndarray, *, tolerance: float,
+                      max_multiple: int, min_fraction: float, min_period_s: float,
+                      rows_at_once: int = 256) -> np.ndarray:
+    """`harmonic_period` of each row of `windows` (gaps, NaN where none; `size` of them
+    per row), bit for bit, for `rows_at_once` rows at a time (bounded memory).
+
+    The candidate periods of a row, sorted, with the repeats and those below
+    `min_period_s` marked invalid (the row's ``np.unique``); the largest valid one that
+    explains nearly as many gaps as the best, refined as the median of g / k over the gaps
+    it explains (from the sorted row: NaN sorts last).
+    """
+    out = np.full(windows.shape[0], np.nan)
+    multiples = np.arange(1, max_multiple + 1)
+    for a in range(0, windows.shape[0], rows_at_once):
+        g = windows[a:a + rows_at_once]
+        r = np.arange(g.shape[0])
+        cand = (g[:, :, None] / multiples).reshape(g.shape[0], -1)
+        cand = np.sort(np.where(cand >= min_period_s, cand, np.nan), axis=1)
+        valid = ~np.isnan(cand)
+        valid[:, 1:] &= cand[:, 1:] != cand[:, :-1]
+        ratio = g[:, None, :] / cand[:, :, None]
+        k = np.rint(ratio)
+        ok = (k >= 1) & (k <= max_multiple) & (np.abs(ratio - k) <= tolerance)
+        frac = np.where(valid, np.count_nonzero(ok, axis=2) / size[a:a + rows_at_once, None],
+                        -np.inf)
+        best = frac.max(axis=1)
+        good = frac >= (best - OCTAVE_SLACK)[:, None]
+        j = good.shape[1] - 1 - np.argmax(good[:, ::-1], axis=1)  # the largest good one
+        okj, kj = ok[r, j], k[r, j]
+        refined = np.sort(np.divide(g, kj, out=np.full(g.shape, np.nan), where=okj), axis=1)
+        n = np.count_nonzero(okj, axis=1)
+        mid = refined[r, n // 2]
+        med = np.where(n % 2, mid, (refined[r, np.maximum(n // 2 - 1, 0)] + mid) / 2)
+        out[a:a + rows_at_once] = np.where(best >= min_fraction, med, np.nan)
     return out
 
 
