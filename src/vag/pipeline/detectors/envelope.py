@@ -61,8 +61,9 @@ def hilbert_transform(y: np.ndarray, *, dtype: type = np.float32) -> np.ndarray:
     """
     n = y.size
     m = fft.next_fast_len(n, real=True)
-    padded = np.zeros(m, dtype=dtype)
+    padded = np.empty(m, dtype=dtype)
     padded[:n] = y
+    padded[n:] = 0.0
     spectrum = fft.rfft(padded, overwrite_x=True)
     spectrum *= -1j  # H: multiply positive frequencies by -i ...
     spectrum[0] = 0.0  # ... and drop DC and (for even m) the Nyquist bin
