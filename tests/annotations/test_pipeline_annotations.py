@@ -134,8 +134,11 @@ def test_the_noise_floor_ignores_a_bad_span():
     outside = slips[(slips < span[0] - 0.5) | (slips > span[1] + 0.5)]
     assert np.min(np.abs(marked.times_s[:, None] - outside[None, :]), axis=0).max() < 0.01
     assert unmarked.n_events > 10 * marked.n_events
-    # ... and lifts the noise floor outside it (a little: the floor is a low quantile)
-    assert unmarked.noise_levels[far(unmarked)].min() > marked.noise_levels[far(marked)].max()
+    # ... but hardly moves the noise floor far outside it: the floor follows the quiet
+    # frames nearest in time (measured +2 %; the whole-recording cap it replaced
+    # was lifted by the loud stretch everywhere)
+    ratio = unmarked.noise_levels[far(unmarked)] / np.median(marked.noise_levels[far(marked)])
+    assert ((ratio > 0.85) & (ratio < 1.2)).all(), np.quantile(ratio, [0, 1])
 
 
 def test_chunked_detection_excludes_exactly_as_whole(cough_session, config):

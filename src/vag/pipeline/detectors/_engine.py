@@ -412,39 +412,113 @@ def collect(outputs: Iterator[BlockOutput]) -> Candidates:
     )
 
 
+#: Passes of the noise estimate: events from the running levels mark the busy frames, the
+#: levels from the quiet frames give the next pass's events (a second pass finds the weaker
+#: slips of a long burst that lifted the first one's levels).
+NOISE_PASSES = 3
+#: A running quantile of quiet frames needs at least 1 / this of its window quiet.
+MIN_QUIET_PER_WINDOW = 10
+
+
 def _noise_quantile(values: np.ndarray, silent: np.ndarray, plan: DetectorPlan) -> np.ndarray:
-    """The lower of a running and a whole-recording low quantile; NaN where undefined."""
+    """The running low quantile over `noise_window_s` (NaN where the window is all silent)."""
     import pandas as pd
 
     live = np.where(silent, np.nan, values)  # digital silence says nothing about the noise
-    frame_s = plan.frame_len / plan.sampling_rate
-    window = max(1, round(plan.noise_window_s / frame_s))
-    running = (pd.Series(live).rolling(window, center=True, min_periods=1)
-               .quantile(plan.noise_quantile).to_numpy())
-    kept = values[~silent]
-    whole = np.quantile(kept, plan.noise_floor_quantile) if kept.size else np.nan
-    return np.fmin(running, whole)
+    return (pd.Series(live).rolling(_window_frames(plan), center=True, min_periods=1)
+            .quantile(plan.noise_quantile).to_numpy())
+
+
+def _window_frames(plan: DetectorPlan) -> int:
+    return max(1, round(plan.noise_window_s * plan.sampling_rate / plan.frame_len))
+
+
+def _quiet_quantile(values: np.ndarray, quiet: np.ndarray, plan: DetectorPlan) -> np.ndarray:
+    """Per frame, the `noise_floor_quantile` of the quiet frames after their slow change
+    (gain drift) is taken out.
+
+    The slow change is the running median of the quiet frames within `noise_window_s`
+    (the median follows a steep drift without lag; a low quantile reaches into the
+    window's low-gain side), interpolated where a window holds fewer than
+    1 / `MIN_QUIET_PER_WINDOW` quiet frames (inside a long burst); each quiet frame is
+    taken relative to it, and the recording's `noise_floor_quantile` of those ratios
+    scales it: without drift, the quietest 1 % of the quiet frames, as the
+    whole-recording cap was.
+    """
+    import pandas as pd
+
+    window = _window_frames(plan)
+    trend = (pd.Series(np.where(quiet, values, np.nan))
+             .rolling(window, center=True, min_periods=max(1, window // MIN_QUIET_PER_WINDOW))
+             .median().to_numpy())
+    known = np.flatnonzero(np.isfinite(trend))
+    trend = np.interp(np.arange(values.size), known, trend[known])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = values[quiet] / trend[quiet]
+    ratio = ratio[np.isfinite(ratio)]
+    return (np.quantile(ratio, plan.noise_floor_quantile) if ratio.size else 1.0) * trend
+
+
+def _busy_frames(c: Candidates, base: np.ndarray, sigma: np.ndarray,
+                 plan: DetectorPlan) -> np.ndarray:
+    """Frames within ``max_event_gap_ms`` of an event at these noise levels."""
+    frame = c.peaks // plan.frame_len
+    with np.errstate(invalid="ignore"):
+        over = c.values > base[frame] + plan.threshold_sigma * np.maximum(
+            sigma[frame], SILENCE_FRACTION * c.peak_abs)
+    hit = np.unique(frame[over & ~c.frame_flat[frame]])
+    reach = round(plan.max_event_gap_ms * 1e-3 * plan.sampling_rate / plan.frame_len)
+    marks = np.zeros(c.frame_median.size + 1, dtype=np.int64)
+    np.add.at(marks, np.clip(hit - reach, 0, None), 1)
+    np.add.at(marks, np.minimum(hit + reach + 1, c.frame_median.size), -1)
+    return np.cumsum(marks[:-1]) > 0
 
 
 def noise_levels(c: Candidates, plan: DetectorPlan) -> tuple[np.ndarray, np.ndarray]:
     """Noise baseline and robust standard deviation of `d`, per frame.
 
-    Each is a low quantile (`noise_quantile`), over a long centred window
-    (`noise_window_s`), of the per-frame medians and MADs (x 1.4826): it comes from the
-    quiet stretches between and around bursts, so it follows slow gain drift but not the
-    bursts. A burst longer than the window would lift that estimate, so it is capped by
-    the `noise_floor_quantile` of all the recording's frames (the quietest stretches,
-    wherever they are). Median and spread are kept apart so that a stationary tone (mains
-    hum), which lifts the baseline but hardly the spread, neither triggers events nor
-    hides them. Frames of digital silence (90 % of samples repeating exactly: the Hilbert
-    transform leaks a faint copy of the neighbouring signal into them) are left out, and
-    `finalize` takes no event from them; where nothing else is left the levels are NaN.
+    Each comes from the per-frame medians and MADs (x 1.4826) of the *quiet* frames,
+    those farther than ``max_event_gap_ms`` from every event: their running
+    `noise_quantile` over `noise_window_s` follows the slow gain drift, and the recording's
+    `noise_floor_quantile` of the quiet frames relative to it scales it (`_quiet_quantile`;
+    without drift, the quietest 1 % of the quiet frames, as the whole-recording cap was).
+    The events that mark the busy frames come first from the plain running quantile over
+    the window, then (`NOISE_PASSES`) from the quiet frames' levels. A frame inside a burst
+    takes the level of the quiet frames around it, however long the burst (a 1 deg/s motion
+    lasts 80 s, all of it stick-slip). Before, a cap by the quietest 1 % of the whole
+    recording handled such bursts but took the level of its lowest-gain stretch
+    everywhere: under +-60 % drift 2x too low where the gain was high, and noise peaks
+    made trains there. Where fewer quiet frames than one window remain (a recording
+    shorter than the window, or stick-slip throughout), the running quantile is capped by
+    the `noise_floor_quantile` of all the
+    recording's frames instead, as before. Median and spread are
+    kept apart so that a stationary tone (mains hum), which lifts the baseline but hardly
+    the spread, neither triggers events nor hides them. Frames of digital silence (90 % of
+    samples repeating exactly: the Hilbert transform leaks a faint copy of the neighbouring
+    signal into them) are left out, and `finalize` takes no event from them; where nothing
+    else is left the levels are NaN.
     """
     if c.frame_median.size == 0:
         return c.frame_median.copy(), c.frame_mad.copy()
     silent = c.frame_flat | (c.frame_median <= SILENCE_FRACTION * c.peak_abs)
-    return (_noise_quantile(c.frame_median, silent, plan),
-            MAD_TO_SIGMA * _noise_quantile(c.frame_mad, silent, plan))
+    run_base = _noise_quantile(c.frame_median, silent, plan)
+    run_sigma = MAD_TO_SIGMA * _noise_quantile(c.frame_mad, silent, plan)
+    undefined = np.isnan(run_base)
+    base, sigma = run_base, run_sigma
+    for _ in range(NOISE_PASSES):
+        quiet = ~silent & ~_busy_frames(c, base, sigma, plan)
+        if np.count_nonzero(quiet) < _window_frames(plan):
+            kept = ~silent
+            if not kept.any():
+                return run_base, run_sigma
+            return (np.fmin(run_base, np.quantile(c.frame_median[kept],
+                                                  plan.noise_floor_quantile)),
+                    np.fmin(run_sigma, MAD_TO_SIGMA * np.quantile(
+                        c.frame_mad[kept], plan.noise_floor_quantile)))
+        base = np.where(undefined, np.nan, _quiet_quantile(c.frame_median, quiet, plan))
+        sigma = np.where(undefined, np.nan,
+                         MAD_TO_SIGMA * _quiet_quantile(c.frame_mad, quiet, plan))
+    return base, sigma
 
 
 def finalize(c: Candidates, plan: DetectorPlan) -> tuple[np.ndarray, np.ndarray]:
