@@ -8,7 +8,10 @@ true motions (``/truth``; so segmentation errors do not enter: the end-to-end te
 
 - event recall and precision (a detected burst event within 2 ms of a true break-away),
 - the median onset error, ms,
-- the share of motions with |n_cycles - truth| <= max(3, 5 % of truth),
+- the share of motions with |n_cycles - truth| <= max(3, 5 % of truth), with the truth
+  every slip of the motion and, beside it, only the slips of trains
+  (`vag.simulate.truth.train_slips`: runs of >= ``min_burst_events`` slips with gaps of
+  at most ``max_event_gap_ms``; the count target of issue 13),
 - crepitus false positives and negatives against ``/truth/motion_crepitus``.
 
 Usage::
@@ -41,6 +44,7 @@ from vag.pipeline.count import count_cycles
 from vag.pipeline.detect import detect_stream, detection_params
 from vag.simulate import default_subject, read_truth, simulate_session
 from vag.simulate.friction import FrictionPatches
+from vag.simulate.truth import train_slips
 
 TOLERANCE_S = 0.002
 
@@ -76,11 +80,21 @@ def evaluate(path: Path, config, method: str) -> dict:
                           start_skip_s=config.count.crepitus_skip_s)
     true_n = np.asarray(truth["motion_n_cycles"])
     ok = np.abs(counts.n_cycles - true_n) <= np.maximum(3, 0.05 * true_n)
+    # the count target of issue 13: the slips of trains (>= min_burst_events within
+    # max_event_gap_ms gaps, `train_slips`); a lone break-away is no cycle of a train
+    in_train = train_slips(slips, max_gap_s=det.max_event_gap_ms * 1e-3,
+                           min_slips=det.min_burst_events)
+    starts, ends = np.asarray(truth["motion_start_s"]), np.asarray(truth["motion_end_s"])
+    train_n = np.array([int(np.count_nonzero(in_train & (slips >= a) & (slips <= b)))
+                        for a, b in zip(starts, ends, strict=True)])
+    ok_trains = np.abs(counts.n_cycles - train_n) <= np.maximum(3, 0.05 * train_n)
     true_crep = np.asarray(truth["motion_crepitus"], dtype=bool)
     return {
         "hits_truth": int(np.sum(d_truth <= TOLERANCE_S)), "n_truth": int(slips.size),
         "hits_found": int(np.sum(d_found <= TOLERANCE_S)), "n_found": int(found.size),
         "onset_errors": np.asarray(err), "motions_ok": int(ok.sum()), "motions": int(ok.size),
+        "motions_ok_trains": int(ok_trains.sum()),
+        "slips_in_trains": int(np.count_nonzero(in_train)),
         "crep_fp": int(np.sum(counts.crepitus & ~true_crep)),
         "crep_fn": int(np.sum(~counts.crepitus & true_crep)),
         "worst": [(int(t), int(n)) for t, n, o in zip(true_n, counts.n_cycles, ok,
@@ -97,6 +111,7 @@ def report(label: str, rows: list[dict]) -> None:
     nf = sum(r["n_found"] for r in rows)
     errs = np.concatenate([r["onset_errors"] for r in rows]) if rows else np.zeros(0)
     mo = sum(r["motions_ok"] for r in rows)
+    mt = sum(r["motions_ok_trains"] for r in rows)
     m = sum(r["motions"] for r in rows)
     fp = sum(r["crep_fp"] for r in rows)
     fn = sum(r["crep_fn"] for r in rows)
@@ -104,7 +119,8 @@ def report(label: str, rows: list[dict]) -> None:
     print(f"{label:<28} recall {ht / max(nt, 1):.4f}  precision {hf / max(nf, 1):.4f}  "
           f"onset error median {np.median(errs) * 1e3 if errs.size else float('nan'):+.3f} ms "
           f"(|.| p95 {np.percentile(np.abs(errs), 95) * 1e3 if errs.size else float('nan'):.3f})"
-          f"  motions ok {mo}/{m} = {mo / max(m, 1):.3f}  crepitus FP {fp} FN {fn}"
+          f"  motions ok {mo}/{m} = {mo / max(m, 1):.3f} (slips of trains: {mt}/{m} = "
+          f"{mt / max(m, 1):.3f})  crepitus FP {fp} FN {fn}"
           + (f"  misses (truth, found): {worst[:4]}" if worst else ""), flush=True)
 
 

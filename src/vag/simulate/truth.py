@@ -91,6 +91,40 @@ def motion_truth_table(protocol: Protocol, slip_times_s: np.ndarray, *,
     }
 
 
+def train_slips(slip_times_s: np.ndarray, *, max_gap_s: float, min_slips: int) -> np.ndarray:
+    """Which slips belong to a stick-slip *train*: a run of at least `min_slips` slips whose
+    consecutive gaps are at most `max_gap_s` (the detector's burst rule, ``[detect]``
+    ``min_burst_events`` and ``max_event_gap_ms``, applied to the truth).
+
+    A single break-away that no other follows within `max_gap_s` (a knee sliding through a
+    lubricated patch sticks once at its exit and slides on) is a stick-slip event but no
+    cycle of a train: one transient, which neither a listener nor a detector tells from a
+    click. The count target of issue 13 counts the slips of trains; the evaluations print
+    the count of every slip (``motion_n_cycles``) beside it.
+
+    Parameters
+    ----------
+    slip_times_s : np.ndarray [shape=(n,)]
+        Break-away times, s (any order).
+    max_gap_s : float
+    min_slips : int
+
+    Returns
+    -------
+    np.ndarray [shape=(n,), bool]
+        In the order of `slip_times_s`.
+    """
+    t = np.asarray(slip_times_s, dtype=float)
+    out = np.zeros(t.size, dtype=bool)
+    if t.size == 0:
+        return out
+    order = np.argsort(t, kind="stable")
+    run = np.concatenate(([0], np.cumsum(np.diff(t[order]) > max_gap_s)))
+    size = np.bincount(run)
+    out[order] = size[run] >= min_slips
+    return out
+
+
 def model_attrs(params: ModelParams) -> dict[str, Any]:
     """The subject's model parameters and bifurcation, as ``/truth`` attributes."""
     vc_mm_s = critical_velocity_m_s(params) * 1e3
