@@ -19,6 +19,7 @@ from vag.pipeline.count import count_cycles
 from vag.pipeline.detect import detect_stream, detection_params
 from vag.simulate import default_subject, read_truth, simulate_session
 from vag.simulate.friction import FrictionPatches
+from vag.simulate.truth import train_slips
 
 
 @pytest.fixture(scope="module")
@@ -51,11 +52,46 @@ def test_counts_short_by_the_missed_patch_slips_but_no_false_ones(drift_patchy):
                           start_skip_s=config.count.crepitus_skip_s)
     n_true = np.asarray(truth["motion_n_cycles"])
     ratio = counts.n_cycles / n_true
-    # measured 0.65 and 0.66 (1007 of 1552, 1082 of 1638): the weak slips in the patches
-    assert ((ratio > 0.55) & (ratio < 1.05)).all(), (counts.n_cycles, n_true)
+    # measured 0.65 and 0.66 (1006 of 1552, 1082 of 1638): the weak slips in the patches
+    assert ((ratio > 0.6) & (ratio < 0.72)).all(), (counts.n_cycles, n_true)
     assert counts.crepitus.all()
     slips = np.sort(np.asarray(truth["slip_times_s"]))
     found = np.sort(events.times_s[events.in_burst])
     j = np.clip(np.searchsorted(slips, found), 1, slips.size - 1)
     near = np.minimum(np.abs(found - slips[j - 1]), np.abs(found - slips[j])) <= 0.002
     assert near.mean() >= 0.98, near.mean()  # precision: what is counted is a slip
+
+
+@pytest.fixture(scope="module")
+def old_knee_sliding(tmp_path_factory):
+    """The 80-year-old of ``eval_detect.py --case drift-patchy`` (seed 2009): 20 kHz,
+    6 dB, gain drift +-60 %, patches; its four motions slide (1-6 true slips each, lone
+    ones at patch exits)."""
+    config = load_config().replace("simulate", gain_drift_fraction=0.6)
+    path = simulate_session(
+        tmp_path_factory.mktemp("old") / "s.h5", config=config, seed=2009,
+        subject=default_subject(config=config, seed=2009, age_years=80.0), n_motion_pairs=2,
+        mic_rate_hz=20e3, snr_db=6.0, friction_patches=FrictionPatches())
+    with read_session(path) as s:
+        truth = read_truth(s)
+        events = detect_stream(s.mic, chunk_s=30.0, overlap_s=1.0,
+                               **detection_params(config.detect))
+    return config, truth, events
+
+
+def test_no_false_trains_where_the_gain_drifts_up(old_knee_sliding):
+    """The noise level follows the drift (`_engine.noise_levels`): before, capped by the
+    recording's lowest-gain stretch, noise peaks made trains of 24-43 "slips" in three of
+    these four motions, with crepitus."""
+    config, truth, events = old_knee_sliding
+    counts = count_cycles(events, truth["motion_start_s"], truth["motion_end_s"],
+                          min_cycles=config.count.crepitus_min_cycles,
+                          start_skip_s=config.count.crepitus_skip_s)
+    slips = np.asarray(truth["slip_times_s"])
+    trains = slips[train_slips(slips, max_gap_s=config.detect.max_event_gap_ms * 1e-3,
+                               min_slips=config.detect.min_burst_events)]
+    n_trains = np.array([np.count_nonzero((trains >= a) & (trains <= b)) for a, b in
+                         zip(truth["motion_start_s"], truth["motion_end_s"], strict=True)])
+    assert (np.abs(counts.n_cycles - n_trains) <= 3).all(), (counts.n_cycles, n_trains)
+    assert not counts.crepitus.any()
+    assert events.in_burst.sum() <= 3, events.times_s[events.in_burst]  # measured 0
