@@ -111,7 +111,7 @@ def candidate_scores(x: np.ndarray, params: dict) -> tuple[np.ndarray, np.ndarra
     """vag's candidates on `x`: onset times (s) and scores (robust noise sds), as the
     period-aware stage sees them (internals of `vag.pipeline.detect`)."""
     p = _detect._resolve("envelope", params)
-    plan = _detect._plan(RATE, "envelope", p)
+    plan = _detect._plan(RATE, p)
     det = _detect.DETECTORS["envelope"]
     outs = (_engine.process_block(x[a:b], a, s, e, x.size, plan, det.function,
                                   det.onset_fraction)
