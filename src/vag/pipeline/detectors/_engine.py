@@ -505,8 +505,12 @@ def noise_levels(c: Candidates, plan: DetectorPlan) -> tuple[np.ndarray, np.ndar
     run_sigma = MAD_TO_SIGMA * _noise_quantile(c.frame_mad, silent, plan)
     undefined = np.isnan(run_base)
     base, sigma = run_base, run_sigma
+    previous = None
     for _ in range(NOISE_PASSES):
         quiet = ~silent & ~_busy_frames(c, base, sigma, plan)
+        if previous is not None and np.array_equal(quiet, previous):
+            break  # the same quiet frames give the same levels
+        previous = quiet
         if np.count_nonzero(quiet) < _window_frames(plan):
             kept = ~silent
             if not kept.any():
