@@ -1,4 +1,4 @@
-"""`running_quantile` equals pandas' centred rolling quantile, bit for bit."""
+"""`running_quantile` and `running_median` equal pandas' centred rolling ones, bit for bit."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from vag.pipeline.detectors._running import running_quantile
+from vag.pipeline.detectors._running import running_median, running_quantile
 
 
 def _pandas(values: np.ndarray, window: int, q: float) -> np.ndarray:
@@ -74,3 +74,26 @@ def test_equals_pandas_on_the_detector_frames():
         got = running_quantile(values, window, plan.noise_quantile)
         assert np.array_equal(got, _pandas(values, window, plan.noise_quantile),
                               equal_nan=True)
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_min_periods_and_the_median_equal_pandas(seed):
+    """`_quiet_quantile`'s running median of the quiet frames (NaN elsewhere) with
+    ``min_periods``; an even count's median is ``(a + b) / 2`` in pandas, which the 0.5
+    quantile's ``a + (b - a) / 2`` misses in the last bit on some of these inputs."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 900))
+    window = int(rng.integers(1, 300))
+    min_periods = int(rng.integers(1, window + 1))
+    values = np.abs(rng.standard_normal(n)) * np.exp(rng.normal(0, 3))
+    values[rng.random(n) < rng.random()] = np.nan
+    rolling = pd.Series(values).rolling(window, center=True, min_periods=min_periods)
+    assert np.array_equal(running_median(values, window, min_periods=min_periods),
+                          rolling.median().to_numpy(), equal_nan=True)
+    assert np.array_equal(running_quantile(values, window, 0.3, min_periods=min_periods),
+                          rolling.quantile(0.3).to_numpy(), equal_nan=True)
+
+
+def test_min_periods_errors():
+    with pytest.raises(ValueError, match="min_periods must be >= 1"):
+        running_median(np.ones(3), 3, min_periods=0)

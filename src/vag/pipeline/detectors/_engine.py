@@ -30,6 +30,8 @@ from typing import Any
 import numpy as np
 from scipy import signal
 
+from vag.pipeline.detectors._running import running_median, running_quantile
+
 try:  # the in-place kernel behind scipy.signal.sosfilt (saves a copy of every block)
     from scipy.signal._sosfilt import _sosfilt
 except ImportError:  # pragma: no cover - a scipy that moved it
@@ -431,11 +433,8 @@ MIN_QUIET_PER_WINDOW = 10
 
 def _noise_quantile(values: np.ndarray, silent: np.ndarray, plan: DetectorPlan) -> np.ndarray:
     """The running low quantile over `noise_window_s` (NaN where the window is all silent)."""
-    import pandas as pd
-
     live = np.where(silent, np.nan, values)  # digital silence says nothing about the noise
-    return (pd.Series(live).rolling(_window_frames(plan), center=True, min_periods=1)
-            .quantile(plan.noise_quantile).to_numpy())
+    return running_quantile(live, _window_frames(plan), plan.noise_quantile)
 
 
 def _window_frames(plan: DetectorPlan) -> int:
@@ -454,12 +453,9 @@ def _quiet_quantile(values: np.ndarray, quiet: np.ndarray, plan: DetectorPlan) -
     scales it: without drift, the quietest 1 % of the quiet frames, as the
     whole-recording cap was.
     """
-    import pandas as pd
-
     window = _window_frames(plan)
-    trend = (pd.Series(np.where(quiet, values, np.nan))
-             .rolling(window, center=True, min_periods=max(1, window // MIN_QUIET_PER_WINDOW))
-             .median().to_numpy())
+    trend = running_median(np.where(quiet, values, np.nan), window,
+                           min_periods=max(1, window // MIN_QUIET_PER_WINDOW))
     known = np.flatnonzero(np.isfinite(trend))
     trend = np.interp(np.arange(values.size), known, trend[known])
     with np.errstate(invalid="ignore", divide="ignore"):

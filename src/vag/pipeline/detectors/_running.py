@@ -1,22 +1,25 @@
-"""A running quantile without pandas, equal to pandas' to the bit.
+"""Running quantiles and medians without pandas, equal to pandas' to the bit.
 
-``pandas.Series(values).rolling(window, center=True, min_periods=1).quantile(q)`` is what
-the detector's noise level takes (`_engine._noise_quantile`); importing pandas (with
-pyarrow) costs ~0.35 s per process, more than the whole detection of a two-minute session.
-`running_quantile` gives the same numbers: the same centred windows, NaN skipped, and the
-same linear interpolation between the two order statistics, computed in the same order
-(``lo + (hi - lo) * fraction``), from a sorted list of the window's values kept up to
-date as the window slides (what pandas' skiplist holds).
+``pandas.Series(values).rolling(window, center=True, min_periods=m).quantile(q)`` and
+``.median()`` are what the detector's noise level takes (`_engine._noise_quantile`,
+`_engine._quiet_quantile`); importing pandas (with pyarrow) costs ~0.35 s per process,
+more than the whole detection of a two-minute session. `running_quantile` and
+`running_median` give the same numbers: the same centred windows, NaN skipped, the same
+`min_periods`, and the same arithmetic on the order statistics (``lo + (hi - lo) *
+fraction``; a median's ``(a + b) / 2``), from a sorted list of the window's values kept
+up to date as the window slides (what pandas' skiplist holds).
 """
 
 from __future__ import annotations
 
 from bisect import bisect_left, insort
+from collections.abc import Callable
 
 import numpy as np
 
 
-def running_quantile(values: np.ndarray, window: int, quantile: float) -> np.ndarray:
+def running_quantile(values: np.ndarray, window: int, quantile: float, *,
+                     min_periods: int = 1) -> np.ndarray:
     """The `quantile` of `values` over a centred window of `window` samples, NaN skipped.
 
     Parameters
@@ -28,16 +31,51 @@ def running_quantile(values: np.ndarray, window: int, quantile: float) -> np.nda
         i + 1 + (window - 1) // 2]``, cut at both ends (pandas' ``center=True``).
     quantile : float
         In [0, 1]; linear interpolation between order statistics.
+    min_periods : int
+        Fewest values a window must hold (pandas' ``min_periods``), >= 1.
 
     Returns
     -------
     np.ndarray [shape=(n,), float64]
-        NaN where a window holds no value.
+        NaN where a window holds fewer than `min_periods` values.
     """
-    if window < 1:
-        raise ValueError(f"window must be >= 1, not {window}")
     if not 0.0 <= quantile <= 1.0:
         raise ValueError(f"quantile must be in [0, 1], not {quantile}")
+
+    def pick(live: list[float]) -> float:
+        count = len(live)
+        if count == 1:
+            return live[0]
+        position = quantile * (count - 1)
+        k = int(position)
+        if position == k:
+            return live[k]
+        low, high = live[k], live[k + 1]
+        return low + (high - low) * (position - k)
+
+    return _running(values, window, min_periods, pick)
+
+
+def running_median(values: np.ndarray, window: int, *, min_periods: int = 1) -> np.ndarray:
+    """The median of `values` over a centred window, NaN skipped: pandas' ``rolling(window,
+    center=True, min_periods=min_periods).median()`` to the bit (an even count's median is
+    the mean of the middle two, ``(a + b) / 2``, not the 0.5 quantile's ``a + (b - a) / 2``,
+    which differs in the last bit). Parameters as `running_quantile`."""
+
+    def pick(live: list[float]) -> float:
+        middle = len(live) // 2
+        return live[middle] if len(live) % 2 else (live[middle - 1] + live[middle]) / 2
+
+    return _running(values, window, min_periods, pick)
+
+
+def _running(values: np.ndarray, window: int, min_periods: int,
+             pick: Callable[[list[float]], float]) -> np.ndarray:
+    """`pick` of each centred window's values, sorted (NaN left out)."""
+    if window < 1:
+        raise ValueError(f"window must be >= 1, not {window}")
+    if min_periods < 1:
+        raise ValueError(f"min_periods must be >= 1, not {min_periods}")
     vals = np.asarray(values, dtype=np.float64).tolist()
     n = len(vals)
     out = np.full(n, np.nan)
@@ -53,17 +91,6 @@ def running_quantile(values: np.ndarray, window: int, quantile: float) -> np.nda
             if v == v:
                 del live[bisect_left(live, v)]
         lo, hi = start, stop
-        count = len(live)
-        if count == 0:
-            continue
-        if count == 1:
-            out[i] = live[0]
-            continue
-        position = quantile * (count - 1)
-        k = int(position)
-        if position == k:
-            out[i] = live[k]
-        else:
-            low, high = live[k], live[k + 1]
-            out[i] = low + (high - low) * (position - k)
+        if live and len(live) >= min_periods:
+            out[i] = pick(live)
     return out
