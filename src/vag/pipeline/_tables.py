@@ -6,12 +6,12 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from vag._json import jsonable
 from vag._summary import SessionSummary
 from vag.config import Config
 from vag.io import Session
+from vag.pipeline._columns import ColumnTable
 from vag.pipeline.compare import BifurcationEstimate
 from vag.pipeline.count import event_motions, recording_crepitus
 from vag.pipeline.definitions import PipelineDefinition
@@ -42,14 +42,18 @@ def motion_of_events(times_s: np.ndarray, motions: Motions) -> np.ndarray:
     return event_motions(times_s, motions) + 1
 
 
-def motions_frame(motions: Motions, counts: Any, predicted: np.ndarray,
-                  feats: pd.DataFrame | None, *, radius_mm: float,
-                  feature_names: Sequence[str]) -> pd.DataFrame:
-    """The motions.csv table (`BASE_MOTION_COLUMNS`, then `feature_names`)."""
+def motions_table(motions: Motions, counts: Any, predicted: np.ndarray,
+                  feats: dict[str, np.ndarray] | None, *, radius_mm: float,
+                  feature_names: Sequence[str]) -> ColumnTable:
+    """The motions.csv table (`BASE_MOTION_COLUMNS`, then `feature_names`).
+
+    `feats` holds one array per feature name (`MotionsFeatures.columns`), or is None
+    when the features did not run (their columns are then empty).
+    """
     n = len(motions)
     crepitus = np.asarray(getattr(counts, "crepitus", np.zeros(n, bool)), dtype=bool)[:n]
     n_cycles = np.asarray(getattr(counts, "n_cycles", np.zeros(n, int)), dtype=int)[:n]
-    df = pd.DataFrame({
+    columns = {
         "motion": np.arange(1, n + 1),
         "direction": motions.direction.astype(str),
         "t_start_s": motions.start_s,
@@ -66,31 +70,30 @@ def motions_frame(motions: Motions, counts: Any, predicted: np.ndarray,
         "predicted_stick_slip": np.asarray(predicted, dtype=bool),
         "agreement": crepitus == np.asarray(predicted, dtype=bool),
         "flags": [";".join(f) for f in motions.flags] if n else [],
-    })
+    }
     for name in feature_names:
-        df[name] = feats[name].to_numpy() if feats is not None and n else np.full(n, np.nan)
-    extra = []
+        columns[name] = (np.asarray(feats[name], dtype=float) if feats is not None and n
+                         else np.full(n, np.nan))
     if hasattr(counts, "n_lasting_cycles"):  # cycles after the motion's start transient
-        df["n_lasting_cycles"] = np.asarray(counts.n_lasting_cycles, dtype=int)[:n]
-        extra.append("n_lasting_cycles")
-    return df[[*BASE_MOTION_COLUMNS, *feature_names, *extra]]
+        columns["n_lasting_cycles"] = np.asarray(counts.n_lasting_cycles, dtype=int)[:n]
+    return ColumnTable(columns)
 
 
-def events_frame(events: Any, motions: Motions) -> pd.DataFrame:
+def events_table(events: Any, motions: Motions) -> ColumnTable:
     """The events.csv table (columns `EVENT_COLUMNS`); empty cells are missing values."""
     times = np.asarray(events.times_s, dtype=float)
     motion = motion_of_events(times, motions)
     burst = np.asarray(events.burst_ids, dtype=int)
-    return pd.DataFrame({
+    return ColumnTable({
         "event": np.arange(1, times.size + 1),
         "time_s": times,
         "amplitude": np.asarray(events.amplitudes, dtype=float),
-        "motion": pd.Series(motion, dtype="Int64").where(motion > 0),
-        "burst": pd.Series(burst + 1, dtype="Int64").where(burst >= 0),
+        "motion": np.asarray(motion, dtype=np.int64),
+        "burst": np.asarray(burst + 1, dtype=np.int64),
         # a slip the burst's period puts where nothing was detected (docs/detection.md)
         "inferred": np.asarray(getattr(events, "inferred", np.zeros(times.size, dtype=bool)),
                                dtype=bool),
-    })
+    }, missing={"motion": ~(motion > 0), "burst": ~(burst >= 0)})
 
 
 def _n_counted_by(events: Any, kind: str) -> int:
@@ -99,18 +102,22 @@ def _n_counted_by(events: Any, kind: str) -> int:
 
 
 def session_summary(
-    session: Session, *, motions_df: pd.DataFrame, events: Any, critical_deg_s: float,
+    session: Session, *, motions: ColumnTable, events: Any, critical_deg_s: float,
     bifurcation: BifurcationEstimate | None, implied: float | None,
     definition: PipelineDefinition, methods: dict[str, Any], warnings: list[str],
     config: Config, input_path: str, input_sha256: str, version: str,
     slip_stop_deg_s: float | None = None,
 ) -> SessionSummary:
-    """The summary.json contents (every key of the contract but the annotations')."""
+    """The summary.json contents (every key of the contract but the annotations').
+
+    `motions` are the counted motions (not those excluded by annotations), as
+    `motions_table` made them.
+    """
     from datetime import UTC, datetime
 
     subject = session.subject
-    up = motions_df[motions_df["direction"] == "up"]
-    down = motions_df[motions_df["direction"] == "down"]
+    direction = np.asarray(motions["direction"])
+    up, down = motions.rows(direction == "up"), motions.rows(direction == "down")
     bursts_n = np.asarray(events.bursts.n_events)
     if session.has_goniometer:
         crepitus = bool(up["crepitus"].any())
@@ -147,12 +154,12 @@ def session_summary(
         "estimated_bifurcation_ci_low_deg_s": jsonable(b.ci_low_deg_s) if b else None,
         "estimated_bifurcation_ci_high_deg_s": jsonable(b.ci_high_deg_s) if b else None,
         "bifurcation_method": b.method if b else "not estimable: no motions"
-        if not len(motions_df) else "not run",
+        if not len(motions) else "not run",
         # the speed at which the slips stop (speed at each slip, not the motions' means)
         "slip_stop_velocity_deg_s": jsonable(slip_stop_deg_s),
         "implied_parameter": config.compare.infer_parameter,
         "implied_parameter_value": jsonable(implied),
-        "agreement_fraction": jsonable(motions_df["agreement"].mean()) if len(motions_df) else None,
+        "agreement_fraction": jsonable(np.mean(motions["agreement"])) if len(motions) else None,
         "pipeline": definition.name,
         "methods": methods,
         "warnings": list(warnings),

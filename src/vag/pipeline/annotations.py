@@ -18,10 +18,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pandas as pd
 from scipy import ndimage
 
 from vag.io.annotations import Annotations
+from vag.pipeline._columns import ColumnTable
 from vag.pipeline.segment import Motions
 
 #: motions.csv column added for an annotated session: the BAD annotations of each motion.
@@ -140,32 +140,35 @@ def exclude_motions(
     return MotionExclusion(result, excluded, tuple(reasons))
 
 
-def mark_motions_frame(df: pd.DataFrame, exclusion: MotionExclusion) -> pd.DataFrame:
+def mark_motions_table(table: ColumnTable, exclusion: MotionExclusion) -> ColumnTable:
     """motions.csv of an annotated session: the reasons column, excluded rows emptied.
 
     The boolean columns become the words ``true``/``false`` (as motions.csv writes them)
-    with an empty cell for an excluded motion; counts become nullable integers; the
-    features of an excluded motion are NaN (empty).
+    with an empty cell for an excluded motion; counts become integers with empty cells;
+    the features of an excluded motion are NaN (empty).
     """
-    out = df.copy()
     gone = exclusion.excluded
+    columns, missing = {}, {}
     for column in BLANK_WHEN_EXCLUDED:
-        if column not in out:
+        if column not in table:
             continue
         if column in _BOOL_COLUMNS:
-            words = np.where(out[column].to_numpy(bool), "true", "false").astype(object)
+            words = np.where(np.asarray(table[column], dtype=bool), "true",
+                             "false").astype(object)
             words[gone] = ""
-            out[column] = words
+            columns[column] = words
         else:
-            out[column] = pd.Series(out[column].to_numpy(), dtype="Int64").mask(gone)
-    base = list(out.columns)
+            columns[column], missing[column] = np.asarray(table[column]), gone.copy()
+    base = list(table.columns)
     flags_at = base.index("flags") + 1 if "flags" in base else len(base)
-    features = base[flags_at:]
-    for column in features:
-        if column not in BLANK_WHEN_EXCLUDED and pd.api.types.is_float_dtype(out[column]):
-            out.loc[gone, column] = np.nan
-    out.insert(flags_at, ANNOTATION_COLUMN, list(exclusion.reasons))
-    return out
+    for column in base[flags_at:]:
+        values = table[column]
+        if column not in BLANK_WHEN_EXCLUDED and isinstance(values, np.ndarray) \
+                and values.dtype.kind == "f":
+            columns[column] = np.where(gone, np.nan, values)
+    marked = table.with_columns(columns, missing)
+    order = [*base[:flags_at], ANNOTATION_COLUMN, *base[flags_at:]]
+    return marked.with_columns({ANNOTATION_COLUMN: list(exclusion.reasons)}).select(order)
 
 
 def summary_record(annotations: Annotations, exclusion: MotionExclusion | None

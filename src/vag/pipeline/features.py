@@ -28,7 +28,6 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 from scipy import fft as sp_fft
 from scipy import signal
 
@@ -37,6 +36,8 @@ from vag._checks import check_rate
 from vag.pipeline._stage import StageInfo, StageResult
 
 if TYPE_CHECKING:
+    import pandas as pd
+
     from vag.config import FeaturesSection
     from vag.io import Stream
 
@@ -267,8 +268,16 @@ class MotionsFeatures:
         for k in np.flatnonzero((self.i0 < stop) & (self.i1 > start)):
             self.accs[k].push(x[max(self.i0[k], start) - start:min(self.i1[k], stop) - start])
 
+    def columns(self) -> dict[str, np.ndarray]:
+        """Per name of `feature_names`, the feature of each motion [shape=(n_motions,)]."""
+        rows = [a.result() for a in self.accs]
+        return {name: np.array([row[name] for row in rows], dtype=float)
+                for name in feature_names(self.settings)}
+
     def result(self) -> pd.DataFrame:
         """One row per motion, one column per name of `feature_names`."""
+        import pandas as pd  # the pipeline itself uses `columns`: no pandas to import
+
         return pd.DataFrame([a.result() for a in self.accs],
                             columns=list(feature_names(self.settings)))
 

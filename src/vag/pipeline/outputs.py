@@ -17,25 +17,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from vag._atomic import atomic_dir, target_of
 from vag._summary import SessionSummary, read_summary
 from vag.errors import VagError
 from vag.pipeline.process import ProcessResult
 
-#: Float format of the CSV files (nine significant digits round-trip to ~1e-9).
-FLOAT_FORMAT = "%.9g"
 #: A fixed time stamp for the members of trace.npz, so the file is reproducible.
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
-
-
-def _csv_text(df: pd.DataFrame) -> str:
-    out = df.copy()
-    for col in out.columns:
-        if out[col].dtype == bool:
-            out[col] = np.where(out[col], "true", "false")
-    return out.to_csv(index=False, float_format=FLOAT_FORMAT, na_rep="", lineterminator="\n")
 
 
 def summary_json(summary: SessionSummary | dict[str, Any]) -> str:
@@ -141,8 +130,8 @@ def write_outputs(result: ProcessResult, out_dir: str | Path, *,
     check_replaceable(out_dir, keep=[Path(result.summary.input)] if result.summary.input else [])
     try:
         with atomic_dir(out_dir) as tmp:
-            (tmp / "motions.csv").write_text(_csv_text(result.motions), encoding="utf-8")
-            (tmp / "events.csv").write_text(_csv_text(result.events), encoding="utf-8")
+            (tmp / "motions.csv").write_text(result.motions_table.csv_text(), encoding="utf-8")
+            (tmp / "events.csv").write_text(result.events_table.csv_text(), encoding="utf-8")
             (tmp / "summary.json").write_text(result.summary.to_json(), encoding="utf-8")
             write_npz(tmp / "trace.npz", result.trace)
             if also is not None:

@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from vag import __version__
 from vag._hashing import file_sha256
@@ -36,11 +36,15 @@ from vag.pipeline import (
     kinematics,
     segment,
 )
+from vag.pipeline._columns import ColumnTable
 from vag.pipeline._micpass import MicPass, SharedReads
 from vag.pipeline._stage import StageInfo
-from vag.pipeline._tables import events_frame, motions_frame, session_summary
+from vag.pipeline._tables import events_table, motions_table, session_summary
 from vag.pipeline._trace import MicEnvelope, angle_trace, burst_zoom
 from vag.pipeline.definitions import PipelineDefinition, load_pipeline
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 log = logging.getLogger("vag")
 
@@ -53,10 +57,8 @@ class ProcessResult:
     ----------
     summary : SessionSummary
         The contents of ``summary.json``.
-    motions : pandas.DataFrame
-        One row per motion (``motions.csv``).
-    events : pandas.DataFrame
-        One row per slip event (``events.csv``).
+    motions_table, events_table : ColumnTable
+        ``motions.csv`` and ``events.csv``, as written (`write_outputs` needs no pandas).
     trace : dict of str to np.ndarray
         The arrays of ``trace.npz`` (for plots).
     config : Config
@@ -64,10 +66,20 @@ class ProcessResult:
     """
 
     summary: SessionSummary
-    motions: pd.DataFrame
-    events: pd.DataFrame
+    motions_table: ColumnTable
+    events_table: ColumnTable
     trace: dict[str, np.ndarray]
     config: Config
+
+    @cached_property
+    def motions(self) -> pd.DataFrame:
+        """One row per motion (``motions.csv``), as a pandas DataFrame (made on first use)."""
+        return self.motions_table.to_frame()
+
+    @cached_property
+    def events(self) -> pd.DataFrame:
+        """One row per slip event (``events.csv``), as a pandas DataFrame."""
+        return self.events_table.to_frame()
 
 
 def session_motions(path: str | Path, *, config: Config,
@@ -195,18 +207,18 @@ def _process_session(path: str | Path, *, config: Config,
             config.integrity).result
         motions = motions.flag_overlapping(checked.gaps, "gap")
         c = compared.result
-        motions_df = motions_frame(motions, counts.result, c.predicted,
-                                   feats.result.result() if feats is not None else None,
-                                   feature_names=features.feature_names(config.features),
-                                   radius_mm=config.model.sliding_radius_mm)
-        events_df = events_frame(events.result, motions)
-        counted = motions_df  # the summary counts the motions that are left
+        motions_out = motions_table(motions, counts.result, c.predicted,
+                                    feats.result.columns() if feats is not None else None,
+                                    feature_names=features.feature_names(config.features),
+                                    radius_mm=config.model.sliding_radius_mm)
+        events_out = events_table(events.result, motions)
+        counted = motions_out  # the summary counts the motions that are left
         if exclusion is not None:
-            counted = motions_df[exclusion.usable]
-            motions_df = annotate.mark_motions_frame(motions_df, exclusion)
+            counted = motions_out.rows(exclusion.usable)
+            motions_out = annotate.mark_motions_table(motions_out, exclusion)
         record, warnings = _fold(infos, methods, has_goniometer=angle is not None)
         summary = session_summary(
-            session, motions_df=counted, events=events.result, critical_deg_s=c.critical_deg_s,
+            session, motions=counted, events=events.result, critical_deg_s=c.critical_deg_s,
             bifurcation=c.bifurcation, implied=c.implied, slip_stop_deg_s=c.slip_stop_deg_s,
             definition=definition, methods=record, warnings=[*warnings, *checked.warnings],
             config=config, input_path=str(path), input_sha256=input_sha256,
@@ -216,7 +228,7 @@ def _process_session(path: str | Path, *, config: Config,
             summary = _with_annotations(summary, annotations, exclusion, session)
         trace = {**envelope.result(rate=mic.rate, starting_time=mic.starting_time),
                  **burst_zoom(mic, events.result, config.detect), **angle_trace(angle, omega)}
-    return ProcessResult(summary, motions_df, events_df, trace, config)
+    return ProcessResult(summary, motions_out, events_out, trace, config)
 
 
 #: Stages that need the goniometer (recorded as not run without one).

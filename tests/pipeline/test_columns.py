@@ -1,0 +1,102 @@
+"""ColumnTable: the pandas-free motions.csv / events.csv writer gives pandas' bytes."""
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from vag.config import load_config
+from vag.pipeline import process_session
+from vag.pipeline._columns import ColumnTable
+
+_spec = importlib.util.spec_from_file_location("pipeline_sessions",
+                                               Path(__file__).with_name("_sessions.py"))
+sessions = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(sessions)
+
+FLOATS = np.array([np.nan, np.inf, -np.inf, -0.0, 0.0, 0.1, 1 / 3, -2.5, 1e-300, 5e-324,
+                   1e22, 123456789.123, 2.0**60, 14.0, 1e9, 999999999.5])
+WORDS = ["", "a,b", 'say "hi"', "line\nbreak", "cr\rhere", "tab\there", "ω unicode",
+         " leading", "trailing ", "'single'", "semi;colon", "x" * 300, "-", "1.5", "true",
+         "nan"]
+
+
+def pandas_csv(df: pd.DataFrame) -> str:
+    """How motions.csv and events.csv were written before (pandas' to_csv)."""
+    out = df.copy()
+    for col in out.columns:
+        if out[col].dtype == bool:
+            out[col] = np.where(out[col], "true", "false")
+    return out.to_csv(index=False, float_format="%.9g", na_rep="", lineterminator="\n")
+
+
+def same_as_pandas(table: ColumnTable) -> str:
+    text = table.csv_text()
+    assert text == pandas_csv(table.to_frame())
+    return text
+
+
+def test_every_kind_of_column_is_written_as_pandas_writes_it():
+    n = FLOATS.size
+    rng = np.random.default_rng(16)
+    text = same_as_pandas(ColumnTable({
+        "float": FLOATS,
+        "random": rng.standard_normal(n) * 10.0 ** rng.integers(-12, 12, n),
+        "int": np.array([0, -5, 2**62, 7, *range(n - 4)], dtype=np.int64),
+        "bool": np.arange(n) % 3 == 0,
+        "words": np.array(WORDS, dtype=object),
+        "list": list(WORDS[::-1]),
+        "unicode": np.array(WORDS).astype(str),  # a numpy str array (motions' direction)
+        "nullable": np.arange(n, dtype=np.int64) - 3,
+        "with,comma": np.zeros(n),
+    }, missing={"nullable": np.arange(n) % 4 == 1}))
+    rows = text.split("\n")
+    assert rows[0] == 'float,random,int,bool,words,list,unicode,nullable,"with,comma"'
+    assert rows[1].startswith(",") and rows[2].startswith("inf,") and rows[3][:5] == "-inf,"
+    assert rows[4].startswith("-0,")
+    assert '"say ""hi"""' in text and '"a,b"' in text and '"line\nbreak"' in text
+
+
+def test_empty_tables_write_their_header_only():
+    columns = {"f": np.zeros(0), "i": np.zeros(0, dtype=np.int64), "b": np.zeros(0, bool),
+               "s": [], "m": np.zeros(0, dtype=np.int64)}
+    table = ColumnTable(columns, missing={"m": np.zeros(0, bool)})
+    assert len(table) == 0
+    assert same_as_pandas(table) == "f,i,b,s,m\n"
+
+
+@pytest.mark.parametrize("values", [[""], ["", ""], [None], [np.nan]])
+def test_a_lone_empty_cell_is_quoted_as_the_csv_module_quotes_it(values):
+    table = ColumnTable({"flags": list(values)})
+    assert table.csv_text() == pandas_csv(pd.DataFrame({"flags": list(values)}))
+
+
+def test_all_missing_and_all_nan_columns():
+    same_as_pandas(ColumnTable({"f": np.full(3, np.nan), "m": np.arange(3)},
+                               missing={"m": np.ones(3, bool)}))
+
+
+def test_rows_select_and_with_columns():
+    table = ColumnTable({"a": np.arange(4), "b": ["w", "x", "y", "z"], "m": np.arange(4)},
+                        missing={"m": np.array([True, False, True, False])})
+    kept = table.rows(np.array([False, True, True, False]))
+    assert list(kept["b"]) == ["x", "y"] and kept.missing("m").tolist() == [False, True]
+    assert kept.select(["m", "a"]).csv_text() == "m,a\n1,1\n,2\n"
+    replaced = table.with_columns({"m": np.ones(4, bool), "c": np.zeros(4)})
+    assert replaced.columns == ("a", "b", "m", "c") and replaced.missing("m") is None
+    with pytest.raises(ValueError, match="unequal lengths"):
+        ColumnTable({"a": np.arange(3), "b": np.arange(2)})
+
+
+def test_process_session_tables_equal_their_frames(tmp_path):
+    path = tmp_path / "s.h5"
+    sessions.make_session(path, speeds=(5.0, 20.0))
+    for pipeline in ("default", "counts"):
+        result = process_session(path, config=load_config(), pipeline=pipeline)
+        assert len(result.events_table) > 0
+        assert same_as_pandas(result.motions_table).startswith("motion,direction,")
+        assert same_as_pandas(result.events_table).startswith("event,time_s,")
+        assert result.motions.equals(result.motions_table.to_frame())
+        assert str(result.events["motion"].dtype) == "Int64"
