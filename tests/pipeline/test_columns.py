@@ -1,6 +1,8 @@
 """ColumnTable: the pandas-free motions.csv / events.csv writer gives pandas' bytes."""
 
 import importlib.util
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -100,3 +102,13 @@ def test_process_session_tables_equal_their_frames(tmp_path):
         assert same_as_pandas(result.events_table).startswith("event,time_s,")
         assert result.motions.equals(result.motions_table.to_frame())
         assert str(result.events["motion"].dtype) == "Int64"
+
+
+def test_the_pipeline_and_its_writer_import_no_pandas():
+    # `vag process --no-report` needs no DataFrame: pandas (with pyarrow, ~0.3 s) stays
+    # unloaded until a caller asks for ProcessResult.motions / .events.
+    code = ("import sys, vag.cli.main, vag.pipeline.process, vag.pipeline.outputs; "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('pandas', 'pyarrow')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "[]"
