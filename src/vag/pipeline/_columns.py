@@ -88,6 +88,17 @@ class ColumnTable:
              for k, v in self._columns.items()},
             {k: v[keep] for k, v in self._missing.items()})
 
+    def row(self, i: int) -> dict[str, Any]:
+        """Row `i` as {column: value}, the values as Python scalars (None where a
+        masked integer cell is empty)."""
+        out = {}
+        for name, values in self._columns.items():
+            mask = self._missing.get(name)
+            value = values[i]
+            out[name] = None if mask is not None and mask[i] else (
+                value.item() if isinstance(value, np.generic) else value)
+        return out
+
     def to_frame(self) -> pd.DataFrame:
         """The table as a pandas DataFrame (masked integer columns as ``Int64``)."""
         import pandas as pd

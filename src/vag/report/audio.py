@@ -27,7 +27,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from vag._json import finite_or_none as _float  # None for null, NaN or not a number
 from vag._summary import SessionSummary
@@ -136,7 +135,7 @@ def _normalise(y: np.ndarray) -> tuple[np.ndarray, float]:
     return y * gain, gain
 
 
-def motion_audio(session: Any, motion: pd.Series, *, detect: Any,
+def motion_audio(session: Any, motion: Any, *, detect: Any,
                  rate_hz: int | None = AUDIO_RATE_HZ,
                  max_s: float | None = MAX_MOTION_S) -> MotionAudio:
     """The band-passed microphone of one motion (a row of motions.csv).
@@ -145,7 +144,7 @@ def motion_audio(session: Any, motion: pd.Series, *, detect: Any,
     ----------
     session : vag.io.Session
         The input session, open.
-    motion : pandas.Series
+    motion : mapping (a row of `ColumnTable.row`, or a pandas Series)
         ``t_start_s``, ``t_end_s``.
     detect : config section [detect]
         ``band_low_hz``, ``band_high_hz``, ``filter_order``.
@@ -281,7 +280,7 @@ def players(outputs: Any, config: Any, notes: list[str]) -> list[dict[str, Any]]
     from vag.io import read_session
     from vag.model import ModelParams
 
-    motions = outputs.motions
+    motions = outputs.motions_table
     if not len(motions):
         return []
     path, why = find_input_session(outputs)
@@ -290,8 +289,9 @@ def players(outputs: Any, config: Any, notes: list[str]) -> list[dict[str, Any]]
                      "`vag listen`)")
         return []
     params = ModelParams.from_config(config.model)
-    events = outputs.events["time_s"].to_numpy(float) if len(outputs.events) else np.zeros(0)
-    rows = [row for _, row in motions.iterrows()]
+    events = (np.asarray(outputs.events_table["time_s"], dtype=float)
+              if len(outputs.events_table) else np.zeros(0))
+    rows = [motions.row(i) for i in range(len(motions))]
     velocities = [_sliding_mm_s(row, params.sliding_radius_mm) for row in rows]
     trains = [None if v is None else model_slip_train(params, velocity_mm_s=v,
                                                       detect=config.detect)
@@ -321,7 +321,7 @@ def players(outputs: Any, config: Any, notes: list[str]) -> list[dict[str, Any]]
     return items
 
 
-def _sliding_mm_s(row: pd.Series, radius_mm: float) -> float | None:
+def _sliding_mm_s(row: dict[str, Any], radius_mm: float) -> float | None:
     v = _float(row.get("mean_sliding_velocity_mm_s"))
     if v is None:
         w = _float(row.get("mean_angular_velocity_deg_s"))
@@ -329,7 +329,7 @@ def _sliding_mm_s(row: pd.Series, radius_mm: float) -> float | None:
     return None if v is None else abs(v)
 
 
-def _item(row: pd.Series, audio: MotionAudio, events: np.ndarray, v: float | None,
+def _item(row: dict[str, Any], audio: MotionAudio, events: np.ndarray, v: float | None,
           train: np.ndarray | None, model_s: float) -> dict[str, Any]:
     span = audio.audio_duration_s
     inside = events[(events >= audio.t_start_s) & (events < audio.t_start_s + span)]
@@ -380,16 +380,17 @@ def write_listening_file(out_dir: str | Path, *, motion: int, speed: float = 1.0
     if not (math.isfinite(speed) and 0.05 <= speed <= 4):
         raise ParameterError(f"--speed must be between 0.05 and 4, is {speed!r}")
     outputs = read_process_outputs(out_dir)
-    motions = outputs.motions
-    rows = motions[motions["motion"] == motion] if len(motions) else motions
+    motions = outputs.motions_table
+    rows = motions.rows(np.asarray(motions["motion"]) == motion) if len(motions) else motions
     if not len(rows):
-        known = f"1-{int(motions['motion'].max())}" if len(motions) else "none (no goniometer)"
+        known = (f"1-{int(np.max(motions['motion']))}" if len(motions)
+                 else "none (no goniometer)")
         raise ParameterError(f"{outputs.out_dir}: no motion {motion}; motions: {known}")
     session_path, why = find_input_session(outputs)
     if session_path is None:
         raise unusable(why or "no input session")
     with read_session(session_path) as session:
-        audio = motion_audio(session, rows.iloc[0], detect=_detect_section(outputs.summary),
+        audio = motion_audio(session, rows.row(0), detect=_detect_section(outputs.summary),
                              rate_hz=None, max_s=None)
     rate = max(1, round(audio.rate_hz * speed))
     if path is None:

@@ -8,7 +8,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from vag._summary import SessionSummary
 
@@ -59,9 +58,13 @@ def verdict(s: SessionSummary, config) -> tuple[str, str, str]:
 
 def session(outputs) -> str:
     """Caption of Figure 1."""
-    trace, events, summary = outputs.trace, outputs.events, outputs.summary
-    n_up = len(outputs.upward)
-    n_bursts = int(events["burst"].dropna().nunique()) if len(events) else 0
+    trace, events, summary = outputs.trace, outputs.events_table, outputs.summary
+    n_up = len(outputs.upward_table)
+    if len(events):
+        burst = np.asarray(events["burst"], dtype=float)
+        n_bursts = int(np.unique(burst[~np.isnan(burst)]).size)
+    else:
+        n_bursts = 0
     unit = summary.mic_unit or "a.u."
     text = (f"Microphone signal ({unit}) drawn as its minimum and maximum in "
             f"{trace['t_mic_s'].size} time bins")
@@ -108,10 +111,10 @@ def burst(trace, orbit, why: str, lines, has_burst: bool) -> str:
     return text
 
 
-def velocity(upward: pd.DataFrame, lines, config, estimate, ci) -> str:
-    """Caption of Figure 3."""
-    n_crep = int(upward["crepitus"].astype(bool).sum())
-    lasting = "n_lasting_cycles" in upward.columns
+def velocity(upward: Any, lines, config, estimate, ci) -> str:
+    """Caption of Figure 3 (`upward`: the upward motions, a ColumnTable or DataFrame)."""
+    n_crep = int(np.asarray(upward["crepitus"]).astype(bool).sum())
+    lasting = "n_lasting_cycles" in upward
     counted = (f"Stick-slip cycles later than {config.count.crepitus_skip_s:g} s into each of "
                if lasting else "Stick-slip cycles counted in each of ")
     text = (f"{counted}the {len(upward)} upward motions against "

@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
-
-import pandas as pd
+from typing import TYPE_CHECKING, Any
 
 from vag import __version__
 from vag._atomic import write_bytes, write_text
@@ -23,6 +21,9 @@ from vag.report.html import (
     render,
     render_figure,
 )
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 COHORT_REPORT_FILE = "cohort_report.html"
 FIGURES_DIR = "figures"

@@ -204,6 +204,18 @@ def frame_table(frame, *, columns: Sequence[str] | None = None, digits: int = 4)
     return Table(columns, rows, numeric)
 
 
+def column_table(table, *, columns: Sequence[str] | None = None, digits: int = 4) -> Table:
+    """A table of the rows of a `vag.pipeline._columns.ColumnTable` (selected `columns`,
+    in order), formatted as `frame_table` formats a DataFrame of the same columns."""
+    columns = [c for c in (columns or list(table.columns)) if c in table]
+    values = [np.asarray(table[c]) for c in columns]
+    rows = [[fmt(_plain(v), digits) for v in record]
+            for record in zip(*(v.tolist() for v in values), strict=True)] if values else \
+        [[] for _ in range(len(table))]
+    numeric = [v.dtype.kind in "iuf" for v in values]
+    return Table(columns, rows, numeric)
+
+
 def _plain(value: Any) -> Any:
     if type(value).__name__ in ("NAType", "NaTType"):  # pandas' missing values
         return None

@@ -10,13 +10,17 @@ import json
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from vag._summary import SessionSummary
 from vag.errors import VagError
+from vag.pipeline._columns import ColumnTable
+from vag.report._csv import CsvError, EmptyCsvError, read_csv_table
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 SUMMARY_FILE = "summary.json"
 MOTIONS_FILE = "motions.csv"
@@ -37,14 +41,17 @@ _BOOL_COLUMNS = ("crepitus", "predicted_stick_slip", "agreement")
 class ProcessOutputs:
     """The files of one processed session, parsed.
 
+    The report reads the tables as `ColumnTable` columns (numpy arrays); `motions` and
+    `events` give them as pandas DataFrames (made on each use: the report needs no pandas).
+
     Attributes
     ----------
     out_dir : Path
     summary : SessionSummary
         ``summary.json``.
-    motions : pandas.DataFrame
+    motions_table : ColumnTable
         ``motions.csv``, one row per motion (no rows without goniometer).
-    events : pandas.DataFrame
+    events_table : ColumnTable
         ``events.csv``, one row per detected slip.
     trace : dict of str to np.ndarray
         ``trace.npz``.
@@ -52,14 +59,35 @@ class ProcessOutputs:
 
     out_dir: Path
     summary: SessionSummary
-    motions: pd.DataFrame
-    events: pd.DataFrame
+    motions_table: ColumnTable
+    events_table: ColumnTable
     trace: dict[str, np.ndarray]
 
     @property
-    def upward(self) -> pd.DataFrame:
+    def motions(self) -> pd.DataFrame:
+        """``motions.csv`` as a pandas DataFrame."""
+        return self.motions_table.to_frame()
+
+    @property
+    def events(self) -> pd.DataFrame:
+        """``events.csv`` as a pandas DataFrame."""
+        return self.events_table.to_frame()
+
+    @property
+    def upward_table(self) -> ColumnTable:
         """The upward (extension) motions that were counted (not excluded by a BAD span)."""
-        return self.motions[(self.motions["direction"] == "up") & ~excluded(self.motions)]
+        m = self.motions_table
+        if not len(m):
+            return m
+        return m.rows((np.asarray(m["direction"], dtype=object) == "up") & ~excluded(m))
+
+    @property
+    def upward(self) -> pd.DataFrame:
+        """`upward_table` as a pandas DataFrame (with the row labels of `motions`)."""
+        m = self.motions_table
+        keep = ((np.asarray(m["direction"], dtype=object) == "up") & ~excluded(m)
+                if len(m) else np.zeros(0, dtype=bool))
+        return self.motions[keep]
 
     @property
     def annotations(self) -> list[dict[str, Any]]:
@@ -82,11 +110,11 @@ class ProcessOutputs:
         return spans
 
 
-def excluded(motions: pd.DataFrame) -> pd.Series:
+def excluded(motions: ColumnTable | pd.DataFrame) -> np.ndarray:
     """Boolean mask of the motions a BAD annotation excluded (flag ``excluded``)."""
     if "flags" not in motions or not len(motions):
-        return pd.Series(False, index=motions.index)
-    return motions["flags"].map(lambda f: "excluded" in str(f).split(";")).astype(bool)
+        return np.zeros(len(motions), dtype=bool)
+    return np.array(["excluded" in str(f).split(";") for f in motions["flags"]], dtype=bool)
 
 
 def read_process_outputs(out_dir: str | Path) -> ProcessOutputs:
@@ -119,8 +147,8 @@ def read_process_outputs(out_dir: str | Path) -> ProcessOutputs:
     return ProcessOutputs(
         out_dir=out_dir,
         summary=_read_summary(out_dir / SUMMARY_FILE),
-        motions=_read_table(out_dir / MOTIONS_FILE, MOTION_COLUMNS),
-        events=_read_table(out_dir / EVENTS_FILE, EVENT_COLUMNS),
+        motions_table=_read_table(out_dir / MOTIONS_FILE, MOTION_COLUMNS),
+        events_table=_read_table(out_dir / EVENTS_FILE, EVENT_COLUMNS),
         trace=_read_trace(out_dir / TRACE_FILE),
     )
 
@@ -148,48 +176,56 @@ def _read_summary(path: Path) -> SessionSummary:
     return SessionSummary.from_dict(data)
 
 
-def _read_table(path: Path, required: tuple[str, ...]) -> pd.DataFrame:
+def _read_table(path: Path, required: tuple[str, ...]) -> ColumnTable:
     try:
-        table = pd.read_csv(path, keep_default_na=False, na_values=[""])
+        table, cells = read_csv_table(path)
     except FileNotFoundError:
         raise _missing(path) from None
-    except pd.errors.EmptyDataError:
+    except EmptyCsvError:
         raise VagError("empty file (not even a header line)", path=path) from None
-    except (pd.errors.ParserError, UnicodeDecodeError, OSError) as exc:
+    except (CsvError, UnicodeDecodeError, OSError) as exc:
         raise VagError(f"not a readable CSV table: {' '.join(str(exc).split())}",
                        path=path) from None
     absent = [c for c in required if c not in table.columns]
     if absent:
         raise VagError(f"missing column{'s' if len(absent) > 1 else ''} "
                        f"{', '.join(absent)}", path=path)
-    if "flags" in table:
-        # An all-empty column reads as float NaN: words, "" for none.
-        table["flags"] = pd.Series(["" if pd.isna(v) else str(v) for v in table["flags"]],
-                                   index=table.index, dtype=object)
-    gone = excluded(table) if "flags" in table else pd.Series(False, index=table.index)
+    new: dict[str, np.ndarray] = {}
+    if "flags" in table:  # words, "" for none
+        new["flags"] = np.array(cells["flags"], dtype=object)
+    gone = excluded(ColumnTable(new)) if new else np.zeros(len(table), dtype=bool)
     for column in _BOOL_COLUMNS:
         if column in table:
             # An excluded motion has no counts: its empty cells read as False.
-            values = table[column].where(~(gone & table[column].isna()), "false")
-            table[column] = _as_bool(values, column, path)
+            new[column] = _as_bool(table[column], cells[column], gone, column, path)
     for column in ("t_start_s", "t_end_s", "mean_angular_velocity_deg_s", "n_cycles",
                    "time_s"):
         if column in table and not len(table):
-            table[column] = table[column].astype(float)
-        elif column in table and not pd.api.types.is_numeric_dtype(table[column]):
+            new[column] = np.zeros(0)
+        elif column in table and table[column].dtype.kind not in "biuf":
             raise VagError(f"column {column} is not numeric", path=path)
-    return table
+    return table.with_columns({k: new[k] for k in table.columns if k in new})
 
 
-def _as_bool(values: pd.Series, column: str, path: Path) -> pd.Series:
-    if pd.api.types.is_bool_dtype(values):
+def _as_bool(values: np.ndarray, cells: list[str], gone: np.ndarray, column: str,
+             path: Path) -> np.ndarray:
+    if values.dtype.kind == "b":
         return values
     mapping = {"true": True, "false": False, "1": True, "0": False}
-    words = values.astype(str).str.strip().str.lower()
+    as_float = values.dtype.kind == "f"
+    words = [_bool_word(c, g, as_float) for c, g in zip(cells, gone.tolist(), strict=True)]
     bad = sorted(set(words) - set(mapping))
     if bad:
         raise VagError(f"column {column} holds {bad[0]!r}; expected true or false", path=path)
-    return words.map(mapping).astype(bool)
+    return np.array([mapping[w] for w in words], dtype=bool)
+
+
+def _bool_word(cell: str, excluded: bool, as_float: bool) -> str:
+    """A cell of a boolean column, lowercased, as pandas' reader typed it and `str`
+    wrote it: "nan" when empty (but "false" for an excluded motion), "1.0" for a float."""
+    if not cell:
+        return "false" if excluded else "nan"
+    return (str(float(cell)) if as_float else cell).strip().lower()
 
 
 def _read_trace(path: Path) -> dict[str, np.ndarray]:

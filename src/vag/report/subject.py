@@ -9,22 +9,23 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-import pandas as pd
+import numpy as np
 
 from vag import __version__
 from vag._atomic import write_bytes, write_text
 from vag._json import finite_or_none as _number  # None for null, NaN or not a number
 from vag._summary import SessionSummary
 from vag.config import Config, load_config, with_overrides
+from vag.pipeline._columns import ColumnTable
 from vag.report import audio, captions
 from vag.report.figures import plot_burst, plot_session, plot_velocity
 from vag.report.html import (
     RenderedFigure,
     Table,
+    column_table,
     config_table,
     flatten,
     fmt,
-    frame_table,
     key_value_table,
     render,
     render_figure,
@@ -193,30 +194,31 @@ def with_model(outputs: ProcessOutputs, config: Config,
     """
     from vag.pipeline.compare import IMPLIED_PARAMETERS, implied_parameter, predict_stick_slip
 
-    s, motions = outputs.summary, outputs.motions.copy()
+    s, motions = outputs.summary, outputs.motions_table
     changes = []  # compared as printed: a difference that does not show is no news
     recorded = _fixed(s.critical_angular_velocity_deg_s, 2, " deg/s")
     if recorded != _fixed(lines.critical_deg_s, 2, " deg/s"):
         changes.append(f"critical angular velocity {lines.critical_deg_s:.2f} deg/s "
                        f"(processing: {recorded})")
-    predicted = predict_stick_slip(motions["mean_angular_velocity_deg_s"].to_numpy(float),
+    predicted = predict_stick_slip(np.asarray(motions["mean_angular_velocity_deg_s"],
+                                              dtype=float),
                                    critical_deg_s=lines.critical_deg_s)
-    kept = ~excluded(motions).to_numpy(bool)  # excluded motions have no prediction
+    kept = ~excluded(motions)  # excluded motions have no prediction
     if "predicted_stick_slip" in motions and kept.any():
-        n = int((motions["predicted_stick_slip"].to_numpy(bool) != predicted)[kept].sum())
+        n = int((np.asarray(motions["predicted_stick_slip"], dtype=bool)
+                 != predicted)[kept].sum())
         if n:
             changes.append(f"the prediction changed for {n} of {int(kept.sum())} motions")
-    agreement = motions["crepitus"].to_numpy(bool) == predicted
+    agreement = np.asarray(motions["crepitus"], dtype=bool) == predicted
     new = {"critical_angular_velocity_deg_s": lines.critical_deg_s,
            "critical_sliding_velocity_mm_s": lines.critical_mm_s,
            "agreement_fraction": float(agreement[kept].mean()) if kept.any() else None}
-    if kept.all():
-        motions["predicted_stick_slip"], motions["agreement"] = predicted, agreement
-    else:
-        motions["predicted_stick_slip"] = pd.Series(predicted, index=motions.index,
-                                                    dtype=object).where(kept, None)
-        motions["agreement"] = pd.Series(agreement, index=motions.index,
-                                         dtype=object).where(kept, None)
+    if not kept.all():
+        predicted, agreement = (np.array([v if k else None for v, k in
+                                          zip(x.tolist(), kept.tolist(), strict=True)],
+                                         dtype=object) for x in (predicted, agreement))
+    motions = motions.with_columns({"predicted_stick_slip": predicted,
+                                    "agreement": agreement})
     estimate, parameter = _number(s.estimated_bifurcation_deg_s), s.implied_parameter
     if estimate is not None and parameter in IMPLIED_PARAMETERS:
         value = implied_parameter(estimate, config.model, parameter=parameter)
@@ -225,7 +227,7 @@ def with_model(outputs: ProcessOutputs, config: Config,
             changes.append(f"implied {_PARAMETER_NAMES[parameter]} {_fixed(value, 3)} "
                            f"(processing: {old})")
         new["implied_parameter_value"] = value
-    return replace(outputs, summary=s.replace(**new), motions=motions), changes
+    return replace(outputs, summary=s.replace(**new), motions_table=motions), changes
 
 
 def _differences(processing: Config, config: Config) -> list[tuple[str, Any, Any]]:
@@ -294,7 +296,8 @@ def _figures(outputs: ProcessOutputs, config: Config, lines: ModelLines,
     settings = {"dpi": config.report.dpi, "max_width_px": config.report.max_width_px}
     figures = []
 
-    fig = plot_session(trace, motions=outputs.motions, events=outputs.events, mic_unit=unit,
+    fig = plot_session(trace, motions=outputs.motions_table, events=outputs.events_table,
+                       mic_unit=unit,
                        bad_spans_s=outputs.bad_spans_s)
     figures.append(render_figure(fig, key="fig1_session", number="1",
                                  title="The whole session",
@@ -307,11 +310,11 @@ def _figures(outputs: ProcessOutputs, config: Config, lines: ModelLines,
     if not has_burst:
         notes.append("no stick-slip burst was detected, so Figure 2 shows the model's "
                      "orbit only")
-    events = outputs.events
+    events = outputs.events_table
     if "inferred" in events:  # a slip inferred from its burst's period was not seen: no marker
-        events = events[~events["inferred"].astype(bool)]
+        events = events.rows(~np.asarray(events["inferred"]).astype(bool))
     fig = plot_burst(trace["zoom_t_s"], trace["zoom_mic"], trace["zoom_dmic"], orbit=orbit,
-                     event_times_s=events["time_s"].to_numpy(float), mic_unit=unit,
+                     event_times_s=np.asarray(events["time_s"], dtype=float), mic_unit=unit,
                      no_burst_reason="No stick-slip burst was detected in this session, "
                      "so there is no measured orbit to show.")
     figures.append(render_figure(fig, key="fig2_burst", number="2",
@@ -320,7 +323,7 @@ def _figures(outputs: ProcessOutputs, config: Config, lines: ModelLines,
                                  caption=captions.burst(trace, orbit, why, lines, has_burst),
                                  **settings))
 
-    upward = outputs.upward
+    upward = outputs.upward_table
     if len(upward):
         estimate = _number(summary.estimated_bifurcation_deg_s)
         ci = (_number(summary.estimated_bifurcation_ci_low_deg_s),
@@ -361,21 +364,25 @@ def orbit_velocity_mm_s(outputs: ProcessOutputs, lines: ModelLines, *,
     the model's critical velocity; otherwise `fallback_fraction` of the critical velocity.
     """
     zoom_t = outputs.trace["zoom_t_s"]
-    motions, events = outputs.motions, outputs.events
+    motions, events = outputs.motions_table, outputs.events_table
     if zoom_t.size and len(motions) and len(events) and "motion" in events:
-        inside = events[(events["time_s"] >= zoom_t[0]) & (events["time_s"] <= zoom_t[-1])]
-        numbers = inside["motion"].dropna()
+        time_s = np.asarray(events["time_s"], dtype=float)
+        inside = (time_s >= zoom_t[0]) & (time_s <= zoom_t[-1])
+        numbers = np.asarray(events["motion"], dtype=float)[inside]
+        numbers = numbers[~np.isnan(numbers)]
         if len(numbers):
-            row = motions[motions["motion"] == numbers.mode().iloc[0]]
-            if len(row):
-                v = _sliding_mm_s(row.iloc[0], lines.sliding_radius_mm)
+            # The most frequent motion number, the smallest of a tie (pandas' mode).
+            values, counts = np.unique(numbers, return_counts=True)
+            row = np.asarray(motions["motion"], dtype=float) == values[np.argmax(counts)]
+            if row.any():
+                v = _sliding_mm_s(motions.rows(row).row(0), lines.sliding_radius_mm)
                 if v is not None and 0 < v < 0.98 * lines.critical_mm_s:
                     return v, "the mean sliding velocity of the motion holding the burst"
     return (fallback_fraction * lines.critical_mm_s,
             f"{100 * fallback_fraction:g} % of the model's critical velocity")
 
 
-def _sliding_mm_s(row: pd.Series, radius_mm: float) -> float | None:
+def _sliding_mm_s(row: dict[str, Any], radius_mm: float) -> float | None:
     v = _number(row.get("mean_sliding_velocity_mm_s"))
     if v is None:
         w = _number(row.get("mean_angular_velocity_deg_s"))
@@ -396,7 +403,7 @@ def _context(outputs: ProcessOutputs, config: Config, lines: ModelLines,
     s = outputs.summary
     lead, verdict, tail = captions.verdict(s, config)
     motions_table, features_table = motion_tables(
-        outputs.motions, critical_deg_s=lines.critical_deg_s,
+        outputs.motions_table, critical_deg_s=lines.critical_deg_s,
         mic_unit=str(s.mic_unit or "a.u."))
     return {
         "subject_id": str(s.subject_id),
@@ -409,7 +416,7 @@ def _context(outputs: ProcessOutputs, config: Config, lines: ModelLines,
             ("sex", s.sex), ("knee", s.knee), ("group", s.group),
             ("goniometer", s.has_goniometer), ("microphone unit", s.mic_unit),
         ]),
-        "summary_table": key_value_table(_summary_items(s, outputs.motions, lines, config)),
+        "summary_table": key_value_table(_summary_items(s, outputs.motions_table, lines, config)),
         "annotations_table": annotations_table(outputs.annotations),
         "motions_table": motions_table,
         "features_table": features_table,
@@ -430,7 +437,7 @@ def power_label(column: str) -> str | None:
     return None if match is None else f"P {match[1]}-{match[2]} Hz"
 
 
-def motion_tables(motions: pd.DataFrame, *, critical_deg_s: float,
+def motion_tables(motions: ColumnTable, *, critical_deg_s: float,
                   mic_unit: str) -> tuple[Table, Table]:
     """The motions table and the features table of the page, from motions.csv.
 
@@ -440,7 +447,7 @@ def motion_tables(motions: pd.DataFrame, *, critical_deg_s: float,
 
     Parameters
     ----------
-    motions : pandas.DataFrame
+    motions : ColumnTable
         motions.csv as read (`vag.report.outputs.read_process_outputs`).
     critical_deg_s : float
         The critical angular velocity the predictions were made with, deg/s (printed in
@@ -448,10 +455,10 @@ def motion_tables(motions: pd.DataFrame, *, critical_deg_s: float,
     mic_unit : str
         The microphone's unit, for the features' units.
     """
-    motions = motions.copy()
     if "flags" in motions:  # as words, which can wrap: "out of calibration; short"
-        motions["flags"] = motions["flags"].map(
-            lambda f: "; ".join(str(f).replace("_", " ").split(";")))
+        motions = motions.with_columns({"flags": np.array(
+            ["; ".join(str(f).replace("_", " ").split(";")) for f in motions["flags"]],
+            dtype=object)})
     headers = dict(MOTION_HEADERS)
     headers["predicted_stick_slip"] = ("model predicts",
                                        f"|\u2060ω\u2060|\u2060\u00a0<\u00a0{critical_deg_s:.2f}\ndeg/s")
@@ -465,11 +472,12 @@ def motion_tables(motions: pd.DataFrame, *, critical_deg_s: float,
 
     classes = ["excluded" if gone else "" for gone in excluded(motions)]
     if "crepitus" in motions:  # an excluded motion was not counted: no verdict to show
-        motions["crepitus"] = motions["crepitus"].astype(object).where(
-            [not c for c in classes], None)
+        motions = motions.with_columns({"crepitus": np.array(
+            [None if c else v for v, c in zip(np.asarray(motions["crepitus"]).tolist(),
+                                              classes, strict=True)], dtype=object)})
 
     def table(spec: dict[str, tuple[str, str]], row_classes: list[str]) -> Table:
-        t = frame_table(motions, columns=list(spec))
+        t = column_table(motions, columns=list(spec))
         return Table([f"{spec[c][0]}\n{spec[c][1]}" if spec[c][1] else spec[c][0]
                       for c in t.columns], t.rows, t.numeric,
                      row_classes=row_classes if any(row_classes) else ())
@@ -507,16 +515,16 @@ def _key_label(key: str) -> str:
     return f"{words} ({unit})" if unit else words
 
 
-def _summary_items(s: SessionSummary, motions: pd.DataFrame, lines: ModelLines,
+def _summary_items(s: SessionSummary, motions: ColumnTable, lines: ModelLines,
                    config: Config) -> list[tuple[str, Any]]:
     ci = (s.estimated_bifurcation_ci_low_deg_s, s.estimated_bifurcation_ci_high_deg_s)
     ci_text = None if any(_number(c) is None for c in ci) else \
         f"{float(ci[0]):.2f} to {float(ci[1]):.2f}"
     level = f"{100 * config.compare.confidence_level:g} %"
     agree = None
-    counted = motions[~excluded(motions)]
+    counted = motions.rows(~excluded(motions))
     if "agreement" in counted and len(counted):
-        n = int(counted["agreement"].to_numpy(bool).sum())
+        n = int(np.asarray(counted["agreement"]).astype(bool).sum())
         agree = f"{n} of {len(counted)} ({100 * n / len(counted):.0f} %)"
     record = s.annotations if isinstance(s.annotations, dict) else {}
     annotated = [("motions cut by BAD annotations", record.get("n_motions_cut")),

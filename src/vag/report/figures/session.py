@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
-import pandas as pd
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
@@ -19,8 +19,8 @@ _MIN_MARK_FRACTION = 0.004
 def plot_session(
     trace: Mapping[str, np.ndarray],
     *,
-    motions: pd.DataFrame,
-    events: pd.DataFrame,
+    motions: Any,
+    events: Any,
     mic_unit: str = "a.u.",
     bad_spans_s: Sequence[tuple[float, float]] = (),
 ) -> Figure:
@@ -31,10 +31,10 @@ def plot_session(
     trace : mapping of str to np.ndarray
         The arrays of ``trace.npz``: ``t_mic_s``, ``mic_min``, ``mic_max`` [shape=(n_bins,)]
         and ``t_angle_s``, ``angle_deg`` [shape=(n_angle,)], empty without goniometer.
-    motions : pandas.DataFrame
+    motions : ColumnTable or pandas.DataFrame
         Rows of ``motions.csv`` (``direction``, ``t_start_s``, ``t_end_s``); upward motions
         are shaded.
-    events : pandas.DataFrame
+    events : ColumnTable or pandas.DataFrame
         Rows of ``events.csv`` (``time_s``, ``burst``); each burst is marked as a bar over
         the span of its events.
     mic_unit : str
@@ -59,11 +59,9 @@ def plot_session(
             ax_mic, ax_angle = fig.subplots(1, 1), None
         axes = [ax for ax in (ax_mic, ax_angle) if ax is not None]
 
-        up = motions[motions["direction"] == "up"] if len(motions) else motions
-        if "flags" in up and len(up):
-            up = up[~up["flags"].map(lambda f: "excluded" in str(f).split(";")).astype(bool)]
+        up = _upward_spans(motions)
         for ax in axes:
-            for start, end in zip(up["t_start_s"], up["t_end_s"], strict=True):
+            for start, end in up:
                 ax.axvspan(start, end, color=COLORS["upward"], alpha=0.28, lw=0, zorder=0)
             for start, end in bad_spans_s:
                 ax.axvspan(start, end, facecolor=COLORS["muted"], alpha=0.35, hatch="///",
@@ -106,21 +104,36 @@ def plot_session(
     return fig
 
 
-def _burst_spans(events: pd.DataFrame) -> list[tuple[float, float]]:
+def _upward_spans(motions: Any) -> list[tuple[Any, Any]]:
+    """(start, end) of each upward motion not excluded by a BAD span, in table order."""
+    if not len(motions):
+        return []
+    keep = np.asarray(motions["direction"], dtype=object) == "up"
+    if "flags" in motions:
+        keep &= ~np.array(["excluded" in str(f).split(";") for f in motions["flags"]],
+                          dtype=bool)
+    return list(zip(np.asarray(motions["t_start_s"])[keep].tolist(),
+                    np.asarray(motions["t_end_s"])[keep].tolist(), strict=True))
+
+
+def _burst_spans(events: Any) -> list[tuple[float, float]]:
     """(first, last) event time of each burst, in time order."""
     if not len(events) or "burst" not in events:
         return []
-    grouped = events.dropna(subset=["burst"]).groupby("burst")["time_s"]
-    spans = [(float(lo), float(hi)) for lo, hi in zip(grouped.min(), grouped.max(),
-                                                       strict=True)]
+    burst = np.asarray(events["burst"], dtype=float)
+    time_s = np.asarray(events["time_s"], dtype=float)
+    keep = ~np.isnan(burst)
+    spans = []
+    for b in np.unique(burst[keep]):
+        times = time_s[keep & (burst == b)]
+        spans.append((float(np.nanmin(times)), float(np.nanmax(times))))
     return sorted(spans)
 
 
-def _time_span(t_mic: np.ndarray, t_angle: np.ndarray, events: pd.DataFrame
-               ) -> tuple[float, float]:
+def _time_span(t_mic: np.ndarray, t_angle: np.ndarray, events: Any) -> tuple[float, float]:
     times = [t for t in (t_mic, t_angle) if t.size]
     if len(events):
-        times.append(events["time_s"].to_numpy(dtype=float))
+        times.append(np.asarray(events["time_s"], dtype=float))
     if not times:
         return 0.0, 1.0
     lo = min(float(np.min(t)) for t in times)

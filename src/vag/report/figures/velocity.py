@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import matplotlib.ticker as mticker
 import numpy as np
-import pandas as pd
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
@@ -15,7 +15,7 @@ from vag.report.figures._style import COLORS, FULL_WIDTH_IN, new_figure, report_
 
 
 def plot_velocity(
-    motions: pd.DataFrame,
+    motions: Any,
     *,
     critical_deg_s: float,
     critical_low_damping_deg_s: float,
@@ -32,7 +32,7 @@ def plot_velocity(
 
     Parameters
     ----------
-    motions : pandas.DataFrame
+    motions : ColumnTable or pandas.DataFrame
         Upward motions (``mean_angular_velocity_deg_s``, ``n_cycles``, ``crepitus``).
     critical_deg_s : float
         The model's critical knee angular velocity, deg/s (stick-slip below it).
@@ -59,12 +59,12 @@ def plot_velocity(
     -------
     matplotlib.figure.Figure
     """
-    omega = motions["mean_angular_velocity_deg_s"].to_numpy(dtype=float)
+    omega = np.asarray(motions["mean_angular_velocity_deg_s"], dtype=float)
     # With a start-up allowance the crepitus rule counts only the cycles after it: plot
     # those (when the table has them), so that the threshold line applies to the points.
-    lasting = crepitus_skip_s is not None and "n_lasting_cycles" in motions.columns
-    cycles = motions["n_lasting_cycles" if lasting else "n_cycles"].to_numpy(dtype=float)
-    crep = motions["crepitus"].to_numpy(dtype=bool)
+    lasting = crepitus_skip_s is not None and "n_lasting_cycles" in motions
+    cycles = np.asarray(motions["n_lasting_cycles" if lasting else "n_cycles"], dtype=float)
+    crep = np.asarray(motions["crepitus"], dtype=bool)
     with report_style():
         fig = new_figure(FULL_WIDTH_IN, 5.0)
         ax = fig.subplots()
