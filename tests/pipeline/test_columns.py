@@ -1,6 +1,8 @@
 """ColumnTable: the pandas-free motions.csv / events.csv writer gives pandas' bytes."""
 
 import importlib.util
+import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -112,3 +114,48 @@ def test_the_pipeline_and_its_writer_import_no_pandas():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "[]"
+
+
+#: Run in a fresh interpreter: `vag ARGS...`, then print the vag modules that made pandas
+#: or pyarrow load (the first frame of vag's code on the stack at their first import).
+_WATCH_IMPORTS = """
+import json, sys
+from vag.cli.main import main
+asked = set()
+class Watch:
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in ("pandas", "pyarrow"):
+            frame = sys._getframe(1)
+            while frame is not None and not frame.f_globals.get("__name__", "").startswith(
+                    "vag."):
+                frame = frame.f_back
+            asked.add(frame.f_globals["__name__"] if frame is not None else "?")
+        return None
+sys.meta_path.insert(0, Watch())
+sys.argv = ["vag", *sys.argv[1:]]
+try:
+    main()
+except SystemExit as exc:
+    assert not exc.code, exc.code
+print(json.dumps(sorted(asked)))
+"""
+
+
+def _pandas_importers(*args) -> list[str]:
+    out = subprocess.run([sys.executable, "-c", _WATCH_IMPORTS, *map(str, args)],
+                         capture_output=True, text=True, check=True,
+                         env={**os.environ, "MPLBACKEND": "Agg"})
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_processing_a_session_with_its_report_loads_no_pandas(tmp_path):
+    # The subject report reads motions.csv / events.csv into ColumnTables (report/_csv.py).
+    path = tmp_path / "s.h5"
+    sessions.make_session(path, speeds=(5.0, 20.0))
+    # The detector's rolling noise quantile (detectors/_engine.py) is the one pandas left
+    # in `vag process` (issue 16); nothing else may load it.
+    assert set(_pandas_importers("process", path, "--out", tmp_path / "out")) <= {
+        "vag.pipeline.detectors._engine"}
+    assert (tmp_path / "out" / "report.html").exists()
+    # The report alone, in a fresh process: none at all.
+    assert _pandas_importers("report", tmp_path / "out") == []
