@@ -152,10 +152,10 @@ def test_processing_a_session_with_its_report_loads_no_pandas(tmp_path):
     # The subject report reads motions.csv / events.csv into ColumnTables (report/_csv.py).
     path = tmp_path / "s.h5"
     sessions.make_session(path, speeds=(5.0, 20.0))
-    # The detector's rolling noise quantile (detectors/_engine.py) is the one pandas left
-    # in `vag process` (issue 16); nothing else may load it.
-    assert set(_pandas_importers("process", path, "--out", tmp_path / "out")) <= {
-        "vag.pipeline.detectors._engine"}
+    # The detector's running noise quantile and median are pandas-free too
+    # (detectors/_running.py): nothing in `vag process` loads it.
+    assert _pandas_importers("process", path, "--out", tmp_path / "out") == []
     assert (tmp_path / "out" / "report.html").exists()
+    assert _pandas_importers("process", path, "--out", tmp_path / "bare", "--no-report") == []
     # The report alone, in a fresh process: none at all.
     assert _pandas_importers("report", tmp_path / "out") == []
