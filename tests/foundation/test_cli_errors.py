@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import json
 import math
 
@@ -9,7 +10,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from vag.cli._common import _os_error_text, json_text
+from vag.cli._common import _os_error_text, imports_frozen, json_text
 from vag.cli.main import app
 
 runner = CliRunner()
@@ -87,3 +88,11 @@ def test_a_closed_stdout_is_quiet_but_another_broken_pipe_is_an_error(tmp_path):
     res = subprocess.run([sys.executable, str(script), "other"], capture_output=True, text=True)
     assert res.returncode == 1
     assert res.stderr.strip() == "vag: error: Broken pipe"
+
+
+def test_imports_frozen_gives_the_objects_back_even_after_an_error():
+    assert gc.get_freeze_count() == 0
+    with pytest.raises(RuntimeError, match="inside"), imports_frozen():
+        assert gc.get_freeze_count() > 0
+        raise RuntimeError("inside")
+    assert gc.get_freeze_count() == 0

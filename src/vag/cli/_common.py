@@ -7,12 +7,14 @@ code 1. Anything else is a bug: it is reported in one line too, with a hint to r
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import gc
 import json
 import logging
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, NoReturn, TypeVar
 
@@ -119,6 +121,24 @@ def _os_error_text(exc: OSError) -> str:
     if not exc.filename:
         return reason
     return f"{target_of(exc.filename) or Path(exc.filename)}: {reason}"
+
+
+@contextlib.contextmanager
+def imports_frozen() -> Iterator[None]:
+    """Keep the garbage collector's full passes off what is alive now, inside the block.
+
+    Enter it after a command's imports: scipy, pydantic and typing leave ~90 000
+    long-lived objects, and the pipeline's many small tuples (the slips of its bursts)
+    trigger full collections that walked all of them again (~0.04 s of a two-minute
+    session's `vag process`). They are moved to the collector's permanent generation
+    (`gc.freeze`) and given back on leaving (`gc.unfreeze`), so a process that runs
+    commands in turn (tests, `CliRunner`) keeps nothing uncollectable.
+    """
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 def get_config(config: Path | None, overrides: list[str] | None) -> Config:

@@ -13,6 +13,7 @@ from vag.cli._common import (
     SetOption,
     get_config,
     handle_errors,
+    imports_frozen,
     print_json,
 )
 
@@ -54,13 +55,14 @@ def process(
     cfg = get_config(config, set_)
     target = out or default_out_dir(session)
     check_replaceable(target, keep=[session])  # before the work, not after it
-    result = process_session(session, config=cfg, pipeline=pipeline)
-    if no_report:
-        out_dir = write_outputs(result, target)
-    else:
+    also = None
+    if not no_report:
         from vag.report import write_subject_report
 
-        out_dir = write_outputs(result, target, also=write_subject_report)
+        also = write_subject_report
+    with imports_frozen():
+        result = process_session(session, config=cfg, pipeline=pipeline)
+        out_dir = write_outputs(result, target, also=also)
     for warning in result.summary.warnings:
         typer.echo(f"vag: warning: {warning}", err=True)
     if as_json:
