@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib
 import logging
+import sys
 from typing import Annotated
 
 import typer
@@ -11,15 +12,25 @@ import typer
 from vag import __version__
 from vag.cli._common import STATE
 
-app = typer.Typer(
-    name="vag",
-    help="Knee vibroarthrography: count stick-slip crepitus cycles and compare them with the "
-    "physical model.",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-    context_settings={"help_option_names": ["-h", "--help"]},
-)
+#: Options of the application itself that take no value (given before a command).
+_ROOT_FLAGS = ("--debug", "--verbose", "-v")
+
+
+def _application(modules: tuple[str, ...]) -> typer.Typer:
+    """The application with the commands of `modules` (names of `COMMAND_MODULES`)."""
+    application = typer.Typer(
+        name="vag",
+        help="Knee vibroarthrography: count stick-slip crepitus cycles and compare them "
+        "with the physical model.",
+        no_args_is_help=True,
+        add_completion=False,
+        pretty_exceptions_enable=False,
+        context_settings={"help_option_names": ["-h", "--help"]},
+    )
+    application.callback()(_root)
+    for name in modules:
+        importlib.import_module(f"vag.cli.{name}").register(application)
+    return application
 
 
 def _version(value: bool) -> None:
@@ -28,7 +39,6 @@ def _version(value: bool) -> None:
         raise typer.Exit()
 
 
-@app.callback()
 def _root(
     version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
                                           help="Print the version and exit.")] = False,
@@ -44,10 +54,28 @@ def _root(
 # their heavy dependencies inside the commands, so `vag --help` stays fast.
 COMMAND_MODULES = ("info", "model", "import_", "simulate", "process", "report", "batch",
                    "cohort", "annotate", "record", "listen")
-for _name in COMMAND_MODULES:
-    importlib.import_module(f"vag.cli.{_name}").register(app)
+#: Command name -> its module (``import`` is a keyword).
+_MODULE_OF = {name.rstrip("_"): name for name in COMMAND_MODULES}
+#: Every command (what tests and `vag --help` see).
+app = _application(COMMAND_MODULES)
+
+
+def _modules_for(args: list[str]) -> tuple[str, ...]:
+    """The command module that `args` (the command line after ``vag``) runs, alone; all of
+    them when it names none (``vag --help``, a mistyped command: the full list to show).
+
+    Typer turns every registered command's signature into options whenever it runs, so
+    naming one spares the others' (~0.04 s of each ``vag process``).
+    """
+    for arg in args:
+        if arg in _ROOT_FLAGS:
+            continue
+        module = _MODULE_OF.get(arg)
+        return COMMAND_MODULES if module is None else (module,)
+    return COMMAND_MODULES
 
 
 def main() -> None:
     """Console entry point."""
-    app(prog_name="vag")
+    modules = _modules_for(sys.argv[1:])
+    (app if modules == COMMAND_MODULES else _application(modules))(prog_name="vag")
