@@ -117,6 +117,22 @@ class StreamInfo:
     device: str | None = None
 
 
+def _within_bound(raw: np.ndarray, values: np.ndarray, conversion: float,
+                  offset: float) -> bool:
+    """Whether every physical value is finite and within +-`MAX_ABS_VALUE`.
+
+    Stored integers map monotonically to their values (rounded products and sums keep
+    order), so the smallest and largest stored sample hold the extreme values: two
+    integer passes instead of a float one and a temporary. Anything else (floats, whose
+    NaN the comparison catches as False) is checked sample by sample.
+    """
+    if raw.dtype.kind in "iu" and math.isfinite(conversion) and math.isfinite(offset):
+        ends = values[[int(raw.argmin()), int(raw.argmax())]]
+    else:
+        ends = values
+    return bool(np.abs(ends).max() <= MAX_ABS_VALUE)
+
+
 def _exact(value: float) -> str:
     """`value` in the short ``g`` form unless that rounds it (1000000.0000001 is not 1e+06)."""
     short = f"{value:g}"
@@ -279,13 +295,13 @@ class Stream:
         SessionFormatError
             When a value is NaN or infinite (the index named counts from `start`).
         """
-        values = np.asarray(raw).astype(np.float64)
-        if self.info.conversion != 1.0:
-            values *= self.info.conversion
-        if self.info.offset != 0.0:
-            values += self.info.offset
-        # One pass finds NaN (the comparison is False), inf and values beyond the bound.
-        if values.size and not np.abs(values).max() <= MAX_ABS_VALUE:
+        raw = np.asarray(raw)
+        conversion, offset = self.info.conversion, self.info.offset
+        values = (raw.astype(np.float64) if conversion == 1.0 else  # one pass, same numbers
+                  np.multiply(raw, conversion, dtype=np.float64))
+        if offset != 0.0:
+            values += offset
+        if values.size and not _within_bound(raw, values, conversion, offset):
             bad_at = ~(np.abs(values) <= MAX_ABS_VALUE)
             first = int(np.flatnonzero(bad_at)[0])
             bad = first + max(0, int(start))
