@@ -12,6 +12,7 @@ up to date as the window slides (what pandas' skiplist holds).
 
 from __future__ import annotations
 
+import math
 from bisect import bisect_left, insort
 from collections.abc import Callable
 
@@ -78,19 +79,19 @@ def _running(values: np.ndarray, window: int, min_periods: int,
         raise ValueError(f"min_periods must be >= 1, not {min_periods}")
     vals = np.asarray(values, dtype=np.float64).tolist()
     n = len(vals)
-    out = np.full(n, np.nan)
-    offset = (window - 1) // 2
-    live: list[float] = []  # the window's values, sorted
-    lo = hi = 0  # the current window is vals[lo:hi]
+    out = [math.nan] * n
+    offset = (window - 1) // 2  # sample i's window: vals[i + offset + 1 - window : i + offset + 1]
+    live = sorted(v for v in vals[:offset] if v == v)  # its values, sorted; NaN left out
     for i in range(n):
-        start, stop = max(i + 1 + offset - window, 0), min(i + 1 + offset, n)
-        for v in vals[hi:stop]:
+        enter = i + offset  # one value enters the window and one leaves it, when they exist
+        if enter < n:
+            v = vals[enter]
             if v == v:  # not NaN
                 insort(live, v)
-        for v in vals[lo:start]:
+        if enter >= window:
+            v = vals[enter - window]
             if v == v:
                 del live[bisect_left(live, v)]
-        lo, hi = start, stop
         if live and len(live) >= min_periods:
             out[i] = pick(live)
-    return out
+    return np.array(out, dtype=np.float64)
