@@ -62,6 +62,25 @@ def test_chunked_equals_whole():
         assert parts[name] == pytest.approx(whole[name], rel=1e-10), name
 
 
+def test_windows_sharing_buffers_equal_their_own():
+    """The windows of a stream share the tapered segments' buffer (`Workspace`): pushed in
+    turn, each gives bit for bit what it gives alone."""
+    from vag.pipeline.detectors._engine import Workspace
+
+    rng = np.random.default_rng(5)
+    xs = [rng.normal(size=n) * s for n, s in ((300_000, 1.0), (61_234, 3.0), (1_500, 0.2))]
+    work = Workspace()
+    shared = [MotionFeatures(FS, x.size, DEFAULT, work=work) for x in xs]
+    for lo in range(0, 300_000, 70_000):
+        for acc, x in zip(shared, xs, strict=True):
+            acc.push(x[lo:lo + 70_000])
+    for acc, x in zip(shared, xs, strict=True):
+        alone = MotionFeatures(FS, x.size, DEFAULT)
+        for lo in range(0, x.size, 70_000):
+            alone.push(x[lo:lo + 70_000])
+        assert acc.result() == alone.result()
+
+
 @pytest.mark.parametrize("x", [np.zeros(0), np.zeros(4000), np.full(4000, 2.0)])
 def test_empty_silent_constant(x):
     f = motion_features(x, FS)

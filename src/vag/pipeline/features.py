@@ -34,6 +34,7 @@ from scipy import signal
 from vag import config as _config
 from vag._checks import check_rate
 from vag.pipeline._stage import StageInfo, StageResult
+from vag.pipeline.detectors._engine import Workspace
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -96,10 +97,15 @@ class MotionFeatures:
         windows shorter than one segment).
     settings : FeaturesSection
         Windows and bands (``[features]``).
+    work : Workspace, optional
+        Buffers for the tapered segments, shared by the windows of one stream (fresh
+        memory for every group of segments costs page faults; results are the same).
     """
 
-    def __init__(self, sampling_rate: float, n_samples: int, settings: FeaturesSection) -> None:
+    def __init__(self, sampling_rate: float, n_samples: int, settings: FeaturesSection, *,
+                 work: Workspace | None = None) -> None:
         self.fs = check_rate(sampling_rate)
+        self._work = work or Workspace()
         self.s = settings
         self.n_total = int(n_samples)
         self.win = max(1, round(settings.vms_window_s * self.fs))
@@ -188,7 +194,9 @@ class MotionFeatures:
                                        body_view[:max(0, last - n_head)]))
             # FFT((seg - mean) taper) = FFT(seg taper) - mean FFT(taper), and the periodic
             # Hann window's FFT is zero beyond bin 1: the mean touches two bins only.
-            spec = sp_fft.rfft(segs * self._taper, axis=1, overwrite_x=True)
+            tapered = self._work.array("tapered", segs.size).reshape(segs.shape)
+            spec = sp_fft.rfft(np.multiply(segs, self._taper, out=tapered), axis=1,
+                               overwrite_x=True)
             nz = self._taper_bins
             spec[:, nz] -= segs.mean(axis=1)[:, None] * self._taper_fft[nz]
             flat = spec.view(np.float64)  # (re, im) pairs, contiguous
@@ -259,7 +267,8 @@ class MotionsFeatures:
                      mic.n_samples)
         self.i0 = i0.astype(np.int64)
         self.i1 = np.maximum(i1.astype(np.int64), self.i0)
-        self.accs = [MotionFeatures(mic.rate, int(b - a), settings)
+        work = Workspace()
+        self.accs = [MotionFeatures(mic.rate, int(b - a), settings, work=work)
                      for a, b in zip(self.i0, self.i1, strict=True)]
 
     def push(self, start: int, x: np.ndarray) -> None:
