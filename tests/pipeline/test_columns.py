@@ -63,6 +63,26 @@ def test_every_kind_of_column_is_written_as_pandas_writes_it():
     assert '"say ""hi"""' in text and '"a,b"' in text and '"line\nbreak"' in text
 
 
+@pytest.mark.parametrize("bad", [None, ",", '"', "\n", "\r"])
+def test_rows_without_a_field_to_quote_are_joined_as_the_writer_writes_them(bad, monkeypatch):
+    """Fields needing no quotes are joined directly; one that needs them (`bad`) sends
+    the table to the csv writer. Both equal pandas, and the writer on every table."""
+    import re
+
+    from vag.pipeline import _columns
+
+    words = [w for w in WORDS if not any(c in w for c in ',"\r\n')]
+    if bad is not None:
+        words[3] = f"x{bad}y"
+    n = len(words)
+    table = ColumnTable({"words": np.array(words, dtype=object), "f": FLOATS[:n],
+                         "b": np.arange(n) % 2 == 0, "empty": [""] * n,
+                         "m": np.arange(n, dtype=np.int64)}, missing={"m": np.arange(n) % 3 == 0})
+    text = same_as_pandas(table)
+    monkeypatch.setattr(_columns, "_QUOTED", re.compile(""))  # every table to the writer
+    assert table.csv_text() == text
+
+
 def test_empty_tables_write_their_header_only():
     columns = {"f": np.zeros(0), "i": np.zeros(0, dtype=np.int64), "b": np.zeros(0, bool),
                "s": [], "m": np.zeros(0, dtype=np.int64)}

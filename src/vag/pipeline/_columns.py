@@ -14,6 +14,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import re
 from collections.abc import Iterator, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -24,6 +25,9 @@ if TYPE_CHECKING:
 
 #: Float format of the CSV files (nine significant digits round-trip to ~1e-9).
 FLOAT_FORMAT = "%.9g"
+#: A field the csv writer quotes (the default dialect, minimal quoting); an empty field is
+#: quoted only when it is a row's only one.
+_QUOTED = re.compile(r'[,"\r\n]')
 
 
 class ColumnTable:
@@ -119,7 +123,11 @@ class ColumnTable:
         writer.writerow(self.columns)
         cells = [_cells(values, self._missing.get(name))
                  for name, values in self._columns.items()]
-        writer.writerows(zip(*cells, strict=True) if cells else ())
+        rows = zip(*cells, strict=True) if cells else ()
+        if len(cells) > 1 and not any(_QUOTED.search("".join(column)) for column in cells):
+            # what the writer would write (no field to quote), four times faster
+            return buf.getvalue() + "".join(f"{','.join(row)}\n" for row in rows)
+        writer.writerows(rows)
         return buf.getvalue()
 
 
