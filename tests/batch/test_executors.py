@@ -75,13 +75,16 @@ def test_local_dask_workers_have_no_profiler_and_the_callers_malloc_settings(tmp
     assert probe["environ_restored"]
 
 
-def _ignore_sigint_then_hold(ignore_s: float) -> None:
+def _ignore_sigint_then_hold(ignore_s: float, ready) -> None:
     """A worker that ignores SIGINT (idle) for `ignore_s`, then holds a 'session' that only
-    SIGINT ends; forever when `ignore_s` is infinite."""
+    SIGINT ends; forever when `ignore_s` is infinite. `ready` is set once SIGINT is
+    ignored: a SIGINT sent before that (the child still in multiprocessing's start-up)
+    would end it with a KeyboardInterrupt, which is not the case under test."""
     import signal
     import time
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    ready.set()
     end = time.monotonic() + ignore_s
     while time.monotonic() < end:
         time.sleep(0.01)
@@ -103,10 +106,14 @@ def test_a_cancelled_pool_interrupts_a_worker_until_it_stops_and_kills_the_deaf(
     from vag.batch import executors
 
     context = multiprocessing.get_context("fork")
-    late = context.Process(target=_ignore_sigint_then_hold, args=(0.3,))
-    deaf = context.Process(target=_ignore_sigint_then_hold, args=(float("inf"),))
+    late_ready, deaf_ready = context.Event(), context.Event()
+    late = context.Process(target=_ignore_sigint_then_hold, args=(0.3, late_ready))
+    deaf = context.Process(target=_ignore_sigint_then_hold, args=(float("inf"), deaf_ready))
     late.start()
     deaf.start()
+    # Both idle and deaf to SIGINT first (on a busy machine a child can take longer than
+    # its parent to get there; CI once sent the SIGINT into the deaf one's start-up).
+    assert late_ready.wait(30) and deaf_ready.wait(30)
     monkeypatch.setattr(executors, "STOP_GRACE_S", 2.0)
     executors._interrupt([late, deaf])  # the first SIGINT: both ignore it
     executors._stop_workers([late, deaf])
