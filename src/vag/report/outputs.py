@@ -73,21 +73,23 @@ class ProcessOutputs:
         """``events.csv`` as a pandas DataFrame."""
         return self.events_table.to_frame()
 
+    def _upward_rows(self) -> np.ndarray:
+        """Mask of the upward (extension) motions that were counted (not excluded)."""
+        m = self.motions_table
+        if not len(m):
+            return np.zeros(0, dtype=bool)
+        return (np.asarray(m["direction"], dtype=object) == "up") & ~excluded(m)
+
     @property
     def upward_table(self) -> ColumnTable:
         """The upward (extension) motions that were counted (not excluded by a BAD span)."""
         m = self.motions_table
-        if not len(m):
-            return m
-        return m.rows((np.asarray(m["direction"], dtype=object) == "up") & ~excluded(m))
+        return m.rows(self._upward_rows()) if len(m) else m
 
     @property
     def upward(self) -> pd.DataFrame:
         """`upward_table` as a pandas DataFrame (with the row labels of `motions`)."""
-        m = self.motions_table
-        keep = ((np.asarray(m["direction"], dtype=object) == "up") & ~excluded(m)
-                if len(m) else np.zeros(0, dtype=bool))
-        return self.motions[keep]
+        return self.motions[self._upward_rows()]
 
     @property
     def annotations(self) -> list[dict[str, Any]]:
