@@ -8,9 +8,26 @@ from pathlib import Path
 import numpy as np
 
 from vag.io import Calibration, StreamData, StreamInfo, Subject, write_session
+from vag.model import ModelParams, simulate_exact
 
 F_N = 219.0  # Hz, the contact's natural frequency
 XI = 0.27
+
+
+def stick_slip(params: ModelParams, fs: float, duration_s: float,
+               runs: list[tuple[float, float, float]]) -> tuple[np.ndarray, np.ndarray]:
+    """Acceleration (m/s^2) of the exact solver's runs ``(t0, t1, velocity_mm_s)`` sampled
+    at `fs` over `duration_s`, and their break-away times (s)."""
+    n = round(duration_s * fs)
+    t = np.arange(n) / fs
+    x = np.zeros(n)
+    truth = []
+    for t0, t1, v in runs:
+        sol = simulate_exact(params, velocity_m_s=v * 1e-3, duration_s=t1 - t0, t0_s=t0)
+        inside = (t >= t0) & (t <= t1)
+        x[inside] += sol.sample(t[inside])[2]
+        truth.append(np.asarray(sol.breakaway_times_s))
+    return x, np.concatenate(truth) if truth else np.empty(0)
 
 
 def slip_transients(t: np.ndarray, times: np.ndarray, amplitude: float) -> np.ndarray:

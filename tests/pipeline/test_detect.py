@@ -7,12 +7,15 @@ rig gain. Truth is the solver's break-away times.
 
 from __future__ import annotations
 
+import importlib.util
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from vag.config import load_config
 from vag.errors import ParameterError
-from vag.model import ModelParams, simulate_exact
+from vag.model import ModelParams
 from vag.pipeline.detect import (
     DETECTORS,
     PARAM_KEYS,
@@ -21,6 +24,11 @@ from vag.pipeline.detect import (
     detection_params,
     methods_text,
 )
+
+_spec = importlib.util.spec_from_file_location("pipeline_sessions",
+                                               Path(__file__).with_name("_sessions.py"))
+sessions = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(sessions)
 
 METHODS = sorted(DETECTORS)
 PARAMS = ModelParams.from_config(load_config().model)
@@ -31,16 +39,7 @@ STEP = 250 * 0.005 / 0.040
 def stick_slip(fs: float, duration_s: float, runs: list[tuple[float, float, float]],
                ) -> tuple[np.ndarray, np.ndarray]:
     """Acceleration (m/s^2) and break-away times (s) of runs ``(t0, t1, velocity_mm_s)``."""
-    n = round(duration_s * fs)
-    t = np.arange(n) / fs
-    x = np.zeros(n)
-    truth = []
-    for t0, t1, v in runs:
-        sol = simulate_exact(PARAMS, velocity_m_s=v * 1e-3, duration_s=t1 - t0, t0_s=t0)
-        inside = (t >= t0) & (t <= t1)
-        x[inside] += sol.sample(t[inside])[2]
-        truth.append(np.asarray(sol.breakaway_times_s))
-    return x, np.concatenate(truth) if truth else np.empty(0)
+    return sessions.stick_slip(PARAMS, fs, duration_s, runs)
 
 
 def hum(fs: float, n: int, amplitude: float) -> np.ndarray:

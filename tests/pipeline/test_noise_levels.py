@@ -8,29 +8,30 @@ inside a burst longer than the noise window it is that of the quiet frames aroun
 
 from __future__ import annotations
 
+import importlib.util
+from pathlib import Path
+
 import numpy as np
 import pytest
 
-from vag.model import ModelParams, simulate_exact
+from vag.model import ModelParams
 from vag.pipeline import detect
 from vag.pipeline.detect import detect_slips
 from vag.pipeline.detectors import _engine as engine
+
+_spec = importlib.util.spec_from_file_location("pipeline_sessions",
+                                               Path(__file__).with_name("_sessions.py"))
+sessions = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(sessions)
 
 PARAMS = ModelParams()
 FS = 8000.0
 
 
 def _stick_slip(duration_s: float, runs: list[tuple[float, float, float]]):
-    """Acceleration (m/s^2) and break-away times (s) of runs ``(t0, t1, velocity_mm_s)``."""
-    t = np.arange(round(duration_s * FS)) / FS
-    x = np.zeros(t.size)
-    truth = []
-    for t0, t1, v in runs:
-        sol = simulate_exact(PARAMS, velocity_m_s=v * 1e-3, duration_s=t1 - t0, t0_s=t0)
-        inside = (t >= t0) & (t <= t1)
-        x[inside] += sol.sample(t[inside])[2]
-        truth.append(np.asarray(sol.breakaway_times_s))
-    return t, x, np.concatenate(truth)
+    """Times, acceleration (m/s^2) and break-away times (s) of runs ``(t0, t1, velocity_mm_s)``."""
+    x, truth = sessions.stick_slip(PARAMS, FS, duration_s, runs)
+    return np.arange(x.size) / FS, x, truth
 
 
 def _nearest(a: np.ndarray, b: np.ndarray) -> np.ndarray:
