@@ -202,3 +202,35 @@ def test_model_slips_on_real_knees_at_3_db():
     assert all(crepitus), crepitus
     assert np.mean(count_ok) >= 0.4, count_ok
     assert max(false) <= 1, false
+
+
+# Runs of benchmarks/eval_real_background.py that gained two false events at 12 dB before
+# the weak ends of a burst were trimmed (`periodic._trim`): background events of the
+# recording (8-16 noise sds) chained to a strong injected train (30-100 sds) by gaps of
+# at most max_event_gap_ms, with gated peaks and inferred slips between them.
+BACKGROUND_JOINS = [("abvag13", 2.5, 0.888026685736516),
+                    ("abvag29", 1.5, 1.3935646243444595)]
+
+
+@pytest.mark.parametrize(("name", "velocity_mm_s", "start_s"), BACKGROUND_JOINS)
+def test_background_events_before_a_strong_train_do_not_join_it(name, velocity_mm_s,
+                                                                  start_s):
+    if not OPENVAG_ZIP.exists():
+        pytest.skip("the openvag dataset is not available")
+    with zipfile.ZipFile(OPENVAG_ZIP) as z:
+        x = np.loadtxt(z.open(f"VAG_Signals89/{name}"))
+    rate = 2000.0
+    burst = model_burst(PARAMS, velocity_mm_s=velocity_mm_s, duration_s=2.0,
+                        sampling_rate=rate)
+    inj = inject_burst(x, rate, burst, start_s=start_s, snr_db=12.0, band_hz=(100.0, 900.0))
+    base = detect_slips(x, rate)
+    ev = detect_slips(inj.mic, rate)
+    truth = inj.breakaway_s
+    false = ev.in_burst & ~near(ev.times_s, truth) & ~near(ev.times_s, base.times_s)
+    # 2 before (a gated background peak and an inferred slip, or two gated peaks)
+    assert int(false.sum()) == 0, ev.times_s[false]
+    # the recording's own events before the train are no cycles of it
+    span = ev.in_burst & (ev.times_s < inj.start_s - 0.01)
+    assert not span.any(), ev.times_s[span]
+    found = ev.times_s[ev.in_burst & ~ev.inferred]
+    assert near(truth, found).mean() >= 0.98

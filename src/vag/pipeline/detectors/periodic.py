@@ -331,13 +331,13 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
         if (head or tail) and counted[n] == "events":
             counted[n] = "period"
         bursts[n] = head[::-1] + members + tail
-    bursts, counted = _merge(*_tidy(bursts, counted, rules, split=True))
+    bursts, counted = _merge(*_tidy(bursts, counted, scores, rules, split=True))
     bursts, counted = _join(bursts, counted, times, weak, scores, rules)
-    return _assemble(times, strong, *_tidy(bursts, counted, rules, split=False))
+    return _assemble(times, strong, *_tidy(bursts, counted, scores, rules, split=False))
 
 
-def _tidy(bursts: list[list[tuple[float, int]]], counted: list[str], rules: PeriodRules, *,
-          split: bool) -> tuple[list[list[tuple[float, int]]], list[str]]:
+def _tidy(bursts: list[list[tuple[float, int]]], counted: list[str], scores: np.ndarray,
+          rules: PeriodRules, *, split: bool) -> tuple[list[list[tuple[float, int]]], list[str]]:
     """Each burst without its off-grid slips (`_on_grid`), cut where it loses its period
     (`_split_off_period`, with `split`; not a regular run of events, a train as it stands),
     its ends trimmed (`_trim`); pieces of fewer than ``min_burst_events`` dropped."""
@@ -347,7 +347,7 @@ def _tidy(bursts: list[list[tuple[float, int]]], counted: list[str], rules: Peri
         members = _on_grid(members, rules)
         pieces = _split_off_period(members, rules) if split and kind != "events" else [members]
         for piece in pieces:
-            piece = _trim(piece, rules)
+            piece = _trim(piece, scores, rules)
             if len(piece) >= rules.min_events:
                 out.append(piece)
                 kinds.append(kind)
@@ -374,11 +374,22 @@ def _split_off_period(members: list[tuple[float, int]], rules: PeriodRules,
     return [members[a:b] for a, b in itertools.pairwise(cut) if b > a]
 
 
-def _trim(members: list[tuple[float, int]], rules: PeriodRules) -> list[tuple[float, int]]:
-    """`members` (sorted) without the found slips at either end that reach the rest of the
-    train only across more than ``max_edge_missed_slips`` inferred ones in a row (the rule
-    of following a train beyond its edges: an event several empty slots before a train is
-    background that happens to sit on its grid)."""
+def _trim(members: list[tuple[float, int]], scores: np.ndarray, rules: PeriodRules,
+          ) -> list[tuple[float, int]]:
+    """`members` (sorted) without the slips at either end before its first and after its
+    last found slip scoring at least `_edge_floor` of the burst's found slips, and without
+    the found slips at either end that reach the rest of the train only across more than
+    ``max_edge_missed_slips`` inferred ones in a row (the rules of following a train beyond
+    its edges: a train does not end in much weaker slips, and an event several empty slots
+    before a train is background that happens to sit on its grid; background events
+    before a strong train, chained to it by gaps of at most ``max_event_gap_ms``, are
+    both)."""
+    found = [n for n, m in enumerate(members) if m[1] >= 0]
+    floor = _edge_floor(scores, [members[n][1] for n in found])
+    solid = [n for n in found if scores[members[n][1]] >= floor]
+    if not solid:
+        return []
+    members = members[solid[0]:solid[-1] + 1]
     found = [n for n, m in enumerate(members) if m[1] >= 0]
     lo, hi = 0, len(found) - 1
     while lo < hi and found[lo + 1] - found[lo] - 1 > rules.max_edge_missed:
