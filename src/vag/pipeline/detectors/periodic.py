@@ -376,27 +376,31 @@ def _split_off_period(members: list[tuple[float, int]], rules: PeriodRules,
 
 def _trim(members: list[tuple[float, int]], scores: np.ndarray, rules: PeriodRules,
           ) -> list[tuple[float, int]]:
-    """`members` (sorted) without the slips at either end before its first and after its
-    last found slip scoring at least `_edge_floor` of the burst's found slips, and without
-    the found slips at either end that reach the rest of the train only across more than
-    ``max_edge_missed_slips`` inferred ones in a row (the rules of following a train beyond
-    its edges: a train does not end in much weaker slips, and an event several empty slots
-    before a train is background that happens to sit on its grid; background events
-    before a strong train, chained to it by gaps of at most ``max_event_gap_ms``, are
-    both)."""
+    """`members` (sorted) from its first to its last *solid* slip (found, scoring at least
+    `_edge_floor` of the burst's found slips), without the solid slips at either end that
+    reach the rest of the train only across more than ``max_edge_missed_slips`` missed
+    slots in a row, an inferred slip among them (a found slip below the floor is a missed
+    slot there). The rules of following a train beyond its edges: a train does not end in
+    much weaker slips, and an event several empty slots before a train is background that
+    happens to sit on its grid; background events before a strong train, chained to it by
+    gaps of at most ``max_event_gap_ms`` and gated peaks or inferred slips between, are
+    both."""
     found = [n for n, m in enumerate(members) if m[1] >= 0]
     floor = _edge_floor(scores, [members[n][1] for n in found])
     solid = [n for n in found if scores[members[n][1]] >= floor]
     if not solid:
         return []
-    members = members[solid[0]:solid[-1] + 1]
-    found = [n for n, m in enumerate(members) if m[1] >= 0]
-    lo, hi = 0, len(found) - 1
-    while lo < hi and found[lo + 1] - found[lo] - 1 > rules.max_edge_missed:
+
+    def apart(a: int, b: int) -> bool:  # solid slips a < b with too many missed between
+        return (b - a - 1 > rules.max_edge_missed
+                and any(m[1] < 0 for m in members[a + 1:b]))
+
+    lo, hi = 0, len(solid) - 1
+    while lo < hi and apart(solid[lo], solid[lo + 1]):
         lo += 1
-    while hi > lo and found[hi] - found[hi - 1] - 1 > rules.max_edge_missed:
+    while hi > lo and apart(solid[hi - 1], solid[hi]):
         hi -= 1
-    return members[found[lo]:found[hi] + 1] if lo < hi else []
+    return members[solid[lo]:solid[hi] + 1] if lo < hi else []
 
 
 def _edge_floor(scores: np.ndarray, found: list[int]) -> float:
