@@ -16,7 +16,10 @@ added at a random start, at each SNR (burst RMS over the recording's RMS, both b
 - false events beyond the untouched recording: burst events more than 2 ms from every true
   slip and from every event of the untouched recording, total (of them inferred) and the
   runs with at most one;
-  per minute of untouched recording;
+  per minute of untouched recording; and the runs with more than one, each with its false
+  events, the inferred ones and those 2-4 ms from a true slip (at 5 mm/s, a 6.9 ms
+  period, every event is within 3.5 ms of a true slip: there, 2-4 ms off is off the
+  train's phase, not necessarily a mis-timed onset);
 - the oracle (an upper reference for vag's detected slips): it knows the true template
   (one cycle of the injected waveform, band-passed) and the true break-away times, and
   finds a slip when the matched filter's largest value within the slot around its true
@@ -194,6 +197,7 @@ def run_file(name: str, x: np.ndarray, params: dict, model: ModelParams, min_cyc
                 "crepitus": crep, "count_error": n_counted - truth.size,
                 "false_events": int(false.sum()),
                 "false_inferred": int(np.sum(false & inferred)),
+                "false_within_4ms": int(np.sum(false & near(ev.times_s, truth, 0.004))),
                 "single_slip_recall": float(np.mean(near(truth, np.sort(ot[ov > thr])))),
                 "oracle_recall": float(np.mean(genie)), "slot_false_alarm": false_alarm,
             })
@@ -230,6 +234,13 @@ def report(rows: list[dict], untouched: list[dict]) -> None:
     print(f"untouched recordings: {u['events'].sum() / minutes:.1f} events and "
           f"{u['burst_events'].sum() / minutes:.1f} burst events per minute "
           f"({minutes:.2f} min)")
+    bad = df[df["false_events"] > 1].sort_values(["snr_db", "velocity_mm_s", "file"],
+                                                 ascending=[False, True, True])
+    print(f"runs with more than one false event: {len(bad)} (file, mm/s, dB: false events, "
+          "of them inferred, of them 2-4 ms from a true slip)")
+    for r in bad.itertuples():
+        print(f"  {r.file} {r.velocity_mm_s:g} {r.snr_db:g}: {r.false_events}, "
+              f"{r.false_inferred}, {r.false_within_4ms}")
     for col, what in (("recall", "vag"), ("oracle_recall", "oracle")):
         by_v = df.groupby(["snr_db", "velocity_mm_s"])[col].median().unstack()
         print(f"median recall, {what}, by SNR (rows) and velocity (columns):")
