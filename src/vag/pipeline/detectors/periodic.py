@@ -385,9 +385,12 @@ def _trim(members: list[tuple[float, int]], scores: np.ndarray, rules: PeriodRul
     happens to sit on its grid; background events before a strong train, chained to it by
     gaps of at most ``max_event_gap_ms`` and gated peaks or inferred slips between, are
     both."""
-    found = [n for n, m in enumerate(members) if m[1] >= 0]
-    floor = _edge_floor(scores, [members[n][1] for n in found])
-    solid = [n for n in found if scores[members[n][1]] >= floor]
+    c = np.fromiter((m[1] for m in members), dtype=np.int64, count=len(members))
+    found = c >= 0
+    if not found.any():
+        return []
+    floor = EDGE_SCORE_FRACTION * float(np.median(scores[c[found]]))  # `_edge_floor`
+    solid = np.flatnonzero(found & (scores[np.maximum(c, 0)] >= floor)).tolist()
     if not solid:
         return []
 
