@@ -56,8 +56,23 @@ COMMAND_MODULES = ("info", "model", "import_", "simulate", "process", "report", 
                    "cohort", "annotate", "record", "listen")
 #: Command name -> its module (``import`` is a keyword).
 _MODULE_OF = {name.rstrip("_"): name for name in COMMAND_MODULES}
-#: Every command (what tests and `vag --help` see).
-app = _application(COMMAND_MODULES)
+
+
+def __getattr__(name: str) -> typer.Typer:
+    """``app``, the application with every command (what tests and `vag --help` see),
+    built on first use (`_full_application`)."""
+    if name != "app":
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return _full_application()
+
+
+def _full_application() -> typer.Typer:
+    """The application with every command, built once: a named command (`main`) builds
+    only its own and imports no other command module."""
+    application = globals().get("app")
+    if application is None:
+        application = globals()["app"] = _application(COMMAND_MODULES)
+    return application
 
 
 def _modules_for(args: list[str]) -> tuple[str, ...]:
@@ -78,4 +93,5 @@ def _modules_for(args: list[str]) -> tuple[str, ...]:
 def main() -> None:
     """Console entry point."""
     modules = _modules_for(sys.argv[1:])
-    (app if modules == COMMAND_MODULES else _application(modules))(prog_name="vag")
+    (_full_application() if modules == COMMAND_MODULES else _application(modules))(
+        prog_name="vag")
