@@ -16,6 +16,8 @@ import matplotlib as mpl
 import numpy as np
 from matplotlib.figure import Figure
 
+from vag.report.figures._layout import QuickConstrainedLayout
+
 #: Okabe & Ito (2008), "Color Universal Design": distinguishable with every common
 #: colour-vision deficiency and in greyscale when paired with distinct markers.
 OKABE_ITO = {
@@ -76,8 +78,9 @@ def report_style() -> Iterator[None]:
 
 
 def new_figure(width_in: float, height_in: float) -> Figure:
-    """A figure of the given size, with constrained layout, outside pyplot."""
-    return Figure(figsize=(width_in, height_in), layout="constrained")
+    """A figure of the given size, with constrained layout (`QuickConstrainedLayout`),
+    outside pyplot."""
+    return Figure(figsize=(width_in, height_in), layout=QuickConstrainedLayout())
 
 
 #: zlib level of the PNG files: level 1 encodes these line plots in about a third of the
