@@ -202,3 +202,19 @@ def test_listen_play_without_a_player_says_so_after_writing(processed, tmp_path,
         f"vag: error: no audio player found (aplay, paplay, afplay, ffplay); the file is "
         f"written: {out}")
     assert sf.info(out).samplerate == 8000
+
+
+@pytest.mark.parametrize("rate_hz", [8000, 20000, 44100])
+def test_wav_bytes_are_libsndfiles(rate_hz):
+    """`audio.wav_bytes` writes what soundfile (libsndfile 1.2) wrote for the same samples:
+    random samples, every 16-bit step and half step, the clipped ends, empty input."""
+    rng = np.random.default_rng(16)
+    steps = np.arange(-32768 * 2, 32768 * 2 + 1) / 65536.0
+    cases = [np.zeros(0), np.zeros(1), rng.uniform(-1.0, 1.0, 300_001), steps,
+             steps + 1e-9, steps - 1e-9, rng.normal(0.0, 0.4, 50_000),
+             np.array([1.0, -1.0, 1.5, -1.5, -0.0, 2.0 ** -31, -(2.0 ** -31), 2.0 ** -32,
+                       -(2.0 ** -32), 1.0 - 1e-12, -1.0 + 1e-12])]
+    for samples in cases:
+        buf = io.BytesIO()
+        sf.write(buf, np.clip(samples, -1.0, 1.0), rate_hz, format="WAV", subtype="PCM_16")
+        assert audio.wav_bytes(samples, rate_hz) == buf.getvalue(), samples.size

@@ -20,8 +20,8 @@ fit, every motion still gets a player, of an equal share of the rest (`share_bud
 from __future__ import annotations
 
 import base64
-import io
 import math
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -198,12 +198,21 @@ def model_slip_train(params: Any, *, velocity_mm_s: float, detect: Any,
 
 
 def wav_bytes(samples: np.ndarray, rate_hz: int) -> bytes:
-    """16-bit PCM mono WAV of `samples` in [-1, 1]."""
-    import soundfile as sf
+    """16-bit PCM mono WAV of `samples` in [-1, 1] (clipped to it).
 
-    buf = io.BytesIO()
-    sf.write(buf, np.clip(samples, -1.0, 1.0), int(rate_hz), format="WAV", subtype="PCM_16")
-    return buf.getvalue()
+    The bytes libsndfile (1.2, through soundfile) writes for these samples, without
+    loading it (~50 ms of a report's imports): the 44-byte RIFF header, then each sample
+    as libsndfile converts a double, rounded to a 32-bit integer at 2^31 full scale,
+    then its top 16 bits (`tests/report/test_audio.py` compares the two).
+    """
+    x = np.clip(np.asarray(samples, dtype=float).ravel(), -1.0, 1.0)
+    wide = np.rint(x * 2.0 ** 31)
+    wide[np.isnan(wide)] = -2.0 ** 31  # what lrint gives for NaN on x86-64
+    pcm = (np.minimum(wide, 2.0 ** 31 - 1).astype(np.int64) >> 16).astype("<i2")
+    data, rate = pcm.tobytes(), int(rate_hz)
+    return b"".join((b"RIFF", struct.pack("<I", 36 + len(data)), b"WAVEfmt ",
+                     struct.pack("<IHHIIHH", 16, 1, 1, rate, 2 * rate, 2, 16),
+                     b"data", struct.pack("<I", len(data)), data))
 
 
 def data_uri(samples: np.ndarray, rate_hz: int) -> str:
