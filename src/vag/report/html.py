@@ -90,11 +90,13 @@ def render_figure(fig: Figure, *, key: str, number: str, title: str, caption: st
 
 
 def _capped(rgb: np.ndarray, max_width_px: int, *, dpi: float) -> bytes | None:
-    """The pixels scaled down (Lanczos) to at most `max_width_px` wide, as PNG; None if
+    """The pixels scaled down (bicubic) to at most `max_width_px` wide, as PNG; None if
     they are narrower already.
 
     Resampling the rendered image is several times faster than drawing the figure again
-    at a lower dpi, and looks the same at these sizes.
+    at a lower dpi, and looks the same at these sizes. Bicubic rather than Lanczos: ~25 %
+    faster (1050 -> 1000 px), and on the report's figures within 29 of 255 levels of
+    Lanczos' pixels (0.03-0.09 % of them by more than 16).
     """
     from PIL import Image
 
@@ -102,7 +104,7 @@ def _capped(rgb: np.ndarray, max_width_px: int, *, dpi: float) -> bytes | None:
     if width <= max_width_px:
         return None
     size = (max_width_px, max(1, round(height * max_width_px / width)))
-    small = Image.fromarray(rgb).resize(size, Image.Resampling.LANCZOS)
+    small = Image.fromarray(rgb).resize(size, Image.Resampling.BICUBIC)
     return png_bytes(np.asarray(small), dpi=dpi)
 
 
