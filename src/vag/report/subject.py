@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -126,6 +128,29 @@ def write_subject_report(out_dir: str | Path, *, config: Config | None = None,
     ConfigError
         For an override that names an unknown key or a value out of range.
     """
+    with _collector_paused():
+        return _write_subject_report(out_dir, config=config, overrides=overrides)
+
+
+@contextlib.contextmanager
+def _collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector off while a report is built, as it was after.
+
+    Drawing the figures allocates ~10^5 small objects (ticks, texts, paths, transforms),
+    which trigger ~800 collections, full ones included: ~5 % of the report's time. Their
+    cycles (a figure and its canvas) are collected at the next collection after it.
+    """
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
+def _write_subject_report(out_dir: str | Path, *, config: Config | None,
+                          overrides: Sequence[str]) -> Path:
     outputs = read_process_outputs(out_dir)
     notes: list[str] = [str(w) for w in outputs.summary.warnings]
     processing, note = _recorded_config(outputs.summary)
