@@ -77,10 +77,20 @@ def report_style() -> Iterator[None]:
         yield
 
 
-def new_figure(width_in: float, height_in: float) -> Figure:
+def new_figure(width_in: float, height_in: float, *,
+               start: dict[str, float] | None = None) -> Figure:
     """A figure of the given size, with constrained layout (`QuickConstrainedLayout`),
-    outside pyplot."""
-    return Figure(figsize=(width_in, height_in), layout=QuickConstrainedLayout())
+    outside pyplot.
+
+    `start`: `SubplotParams` (``left``, ``right``, ``bottom``, ``top``, ``wspace``,
+    ``hspace``) where the layout starts from, e.g. where it ends on a typical session:
+    from there its first pass may be the last (see `QuickConstrainedLayout`). The result
+    does not depend on it beyond a pixel.
+    """
+    fig = Figure(figsize=(width_in, height_in), layout=QuickConstrainedLayout())
+    if start is not None:  # (the constructor's subplotpars= is reset by its clear())
+        fig.subplotpars.update(**start)
+    return fig
 
 
 #: zlib level of the PNG files: level 1 encodes these line plots in about a third of the

@@ -9,6 +9,12 @@ from vag.report.figures._style import COLORS, FULL_WIDTH_IN, new_figure, note_ax
 from vag.report.orbit import ModelOrbit, unit_scaled
 
 _LIM = 1.12
+#: Where constrained layout puts the panels of a burst on the sample recordings (figure
+#: fractions), the layout's starting point (`new_figure`): from there one pass is enough.
+#: (Without a burst the orbit's box moves by 1-4 px in every pass, from any start: both
+#: passes run, from matplotlib's default start, as before.)
+_START = {"left": 0.1025, "right": 0.994, "bottom": 0.0741, "top": 0.9537, "wspace": 0.2768,
+          "hspace": 0.2903}
 
 
 def plot_burst(
@@ -47,7 +53,7 @@ def plot_burst(
     has_burst = t.size >= 2
     with report_style():
         if has_burst:
-            fig = new_figure(FULL_WIDTH_IN, 6.2)
+            fig = new_figure(FULL_WIDTH_IN, 6.2, start=_START)
             axes = fig.subplot_mosaic([["trace", "trace"], ["measured", "model"]],
                                       height_ratios=[0.75, 1.0])
             _plot_trace(axes["trace"], t, np.asarray(zoom_mic, dtype=float),
