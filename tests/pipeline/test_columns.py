@@ -83,6 +83,26 @@ def test_rows_without_a_field_to_quote_are_joined_as_the_writer_writes_them(bad,
     assert table.csv_text() == text
 
 
+@pytest.mark.parametrize("rows", [1, 2, 3, 7, 64])
+def test_chunks_of_rows_join_to_pandas_text(rows, monkeypatch):
+    """Written a few rows at a time (a long session's tables), the text is the same:
+    quoted fields in some chunks only, nullable integers cut mid-mask, a lone-column
+    table whose empty cells the writer quotes."""
+    from vag.pipeline import _columns
+
+    n = len(WORDS)
+    table = ColumnTable({"words": np.array(WORDS, dtype=object), "f": FLOATS,
+                         "b": np.arange(n) % 2 == 0, "m": np.arange(n, dtype=np.int64)},
+                        missing={"m": np.arange(n) % 3 == 0})
+    lone = ColumnTable({"flags": ["", "gap", "", "", "excluded"] * 3})
+    whole = [t.csv_text() for t in (table, lone)]
+    monkeypatch.setattr(_columns, "CSV_CHUNK_ROWS", rows)
+    chunks = list(table.csv_chunks())
+    assert len(chunks) == 1 + -(-n // rows)  # the header, then ceil(n / rows) pieces
+    assert "".join(chunks) == table.csv_text() == whole[0] == pandas_csv(table.to_frame())
+    assert lone.csv_text() == whole[1] == pandas_csv(lone.to_frame())
+
+
 def test_empty_tables_write_their_header_only():
     columns = {"f": np.zeros(0), "i": np.zeros(0, dtype=np.int64), "b": np.zeros(0, bool),
                "s": [], "m": np.zeros(0, dtype=np.int64)}

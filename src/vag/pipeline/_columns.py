@@ -28,6 +28,8 @@ FLOAT_FORMAT = "%.9g"
 #: A field the csv writer quotes (the default dialect, minimal quoting); an empty field is
 #: quoted only when it is a row's only one.
 _QUOTED = re.compile(r'[,"\r\n]')
+#: Rows of a table turned into CSV text at a time (`ColumnTable.csv_chunks`).
+CSV_CHUNK_ROWS = 16_384
 
 
 class ColumnTable:
@@ -118,17 +120,31 @@ class ColumnTable:
     def csv_text(self) -> str:
         """The table as CSV text: a header line, then one line per row, each ending in
         a newline; fields quoted only where they must be (Python's `csv` module)."""
+        return "".join(self.csv_chunks())
+
+    def csv_chunks(self, rows: int | None = None) -> Iterator[str]:
+        """`csv_text` in pieces: the header line, then the lines of `rows` rows at a time
+        (`CSV_CHUNK_ROWS`), so that a long session's fields never exist all at once."""
+        rows = rows or CSV_CHUNK_ROWS
         buf = io.StringIO()
-        writer = csv.writer(buf, lineterminator="\n")
-        writer.writerow(self.columns)
-        cells = [_cells(values, self._missing.get(name))
-                 for name, values in self._columns.items()]
-        rows = zip(*cells, strict=True) if cells else ()
-        if len(cells) > 1 and not any(_QUOTED.search("".join(column)) for column in cells):
-            # what the writer would write (no field to quote), four times faster
-            return buf.getvalue() + "".join(f"{','.join(row)}\n" for row in rows)
-        writer.writerows(rows)
-        return buf.getvalue()
+        csv.writer(buf, lineterminator="\n").writerow(self.columns)
+        yield buf.getvalue()
+        for start in range(0, self._n, rows):
+            part = slice(start, start + rows)
+            yield _csv_lines([_cells(values[part], None if (m := self._missing.get(name))
+                                     is None else m[part])
+                              for name, values in self._columns.items()])
+
+
+def _csv_lines(cells: list[Any]) -> str:
+    """The CSV lines of columns of fields."""
+    lines = zip(*cells, strict=True)
+    if len(cells) > 1 and not any(_QUOTED.search("".join(column)) for column in cells):
+        # what the writer would write (no field to quote), four times faster
+        return "".join(f"{','.join(line)}\n" for line in lines)
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerows(lines)
+    return buf.getvalue()
 
 
 def _cells(values: Any, missing: np.ndarray | None) -> Iterator[str] | list[str]:

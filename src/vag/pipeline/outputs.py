@@ -21,6 +21,7 @@ import numpy as np
 from vag._atomic import atomic_dir, target_of
 from vag._summary import SessionSummary, read_summary
 from vag.errors import VagError
+from vag.pipeline._columns import ColumnTable
 from vag.pipeline.process import ProcessResult
 
 #: A fixed time stamp for the members of trace.npz, so the file is reproducible.
@@ -98,6 +99,13 @@ def _is_vag_summary(path: Path) -> bool:
     return summary is not None and {"vag_version", "input_sha256"} <= summary.keys()
 
 
+def _write_csv(path: Path, table: ColumnTable) -> None:
+    """`table` as CSV at `path`, written a chunk of rows at a time (bounded memory)."""
+    with path.open("w", encoding="utf-8") as f:
+        for text in table.csv_chunks():
+            f.write(text)
+
+
 def write_outputs(result: ProcessResult, out_dir: str | Path, *,
                   also: Callable[..., object] | None = None) -> Path:
     """Write a processed session's files into `out_dir`, replacing it atomically.
@@ -130,8 +138,8 @@ def write_outputs(result: ProcessResult, out_dir: str | Path, *,
     check_replaceable(out_dir, keep=[Path(result.summary.input)] if result.summary.input else [])
     try:
         with atomic_dir(out_dir) as tmp:
-            (tmp / "motions.csv").write_text(result.motions_table.csv_text(), encoding="utf-8")
-            (tmp / "events.csv").write_text(result.events_table.csv_text(), encoding="utf-8")
+            _write_csv(tmp / "motions.csv", result.motions_table)
+            _write_csv(tmp / "events.csv", result.events_table)
             (tmp / "summary.json").write_text(result.summary.to_json(), encoding="utf-8")
             write_npz(tmp / "trace.npz", result.trace)
             if also is not None:

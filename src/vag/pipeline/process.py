@@ -20,6 +20,7 @@ import numpy as np
 
 from vag import __version__
 from vag._hashing import file_sha256
+from vag._memory import release_free_heap
 from vag._summary import SessionSummary
 from vag.config import Config
 from vag.errors import ConfigError, VagError
@@ -188,6 +189,8 @@ def _process_session(path: str | Path, *, config: Config,
         events = detect.run(detect.DetectInputs(SharedReads(mic, mic_pass), bad_spans),
                             config.detect)
         mic_pass.finish()
+        if mic.n_samples >= LONG_SESSION_SAMPLES:  # what detection freed, before the tables
+            release_free_heap()
         # 5. Count cycles per motion; crepitus per motion.
         counts = count.run(count.CountInputs(events.result, motions), config.count)
         # 6. Compare with the model.
@@ -231,6 +234,10 @@ def _process_session(path: str | Path, *, config: Config,
     return ProcessResult(summary, motions_out, events_out, trace, config)
 
 
+#: A mic stream this long (10 min at 20 kHz) gives its freed heap back after detection:
+#: on a 2 h session about 100 MB of the peak the tables and the report then add to
+#: (`vag._memory`); on a short one the trim (a few ms) would buy nothing.
+LONG_SESSION_SAMPLES = 12_000_000
 #: Stages that need the goniometer (recorded as not run without one).
 _GONIOMETER_STAGES = ("calibrate", "kinematics", "segment", "compare", "features")
 #: Stages whose warnings go into summary.json, in this order (then the integrity stage's).
