@@ -7,6 +7,8 @@ sample recordings); the others match to a fraction of a pixel or exactly.
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -67,3 +69,24 @@ def test_axes_within_half_a_pixel_of_constrained_layout(outputs_factory, kind):
         reference.subplotpars.reset()  # matplotlib's default start
         np.testing.assert_allclose(_edges_px(quick), _edges_px(reference), atol=1.0,
                                    err_msg=name)
+
+
+def test_private_functions_of_another_signature_give_matplotlibs_own_layout(
+        outputs_factory, monkeypatch):
+    """A matplotlib whose `_constrained_layout` functions take other arguments (they are
+    private) gets its plain constrained layout, not a failed report."""
+    from vag.report.figures import _layout
+
+    def changed(*args, new_required_argument, **kwargs):
+        raise AssertionError("not called with the old arguments")
+
+    out = read_process_outputs(outputs_factory(kind="crepitus"))
+    for name, make in _figures(out):
+        reference = make()
+        reference.set_layout_engine(ConstrainedLayoutEngine())
+        with monkeypatch.context() as m:
+            m.setattr(_layout, "_cl", SimpleNamespace(**{**vars(_layout._cl),
+                                                         "make_layout_margins": changed}))
+            quick = make()
+            np.testing.assert_allclose(_edges_px(quick), _edges_px(reference), atol=1.0,
+                                       err_msg=name)

@@ -14,7 +14,7 @@ matplotlib's default start it moves by 1-36 px). Otherwise the second pass runs 
 matplotlib. One pass is ~10-15 % of the drawing time of the report's figures.
 
 The passes are matplotlib's own (`matplotlib._constrained_layout`); a matplotlib without
-them gets its plain constrained layout.
+them, or whose functions take other arguments, gets its plain constrained layout.
 """
 
 from __future__ import annotations
@@ -54,8 +54,13 @@ class QuickConstrainedLayout(ConstrainedLayoutEngine):
             return super().execute(fig)
         width, height = fig.get_size_inches()
         p = self._params
-        return constrained_layout(fig, h_pad=p["h_pad"] / height, w_pad=p["w_pad"] / width,
-                                  hspace=p["hspace"], wspace=p["wspace"], rect=p["rect"])
+        try:
+            return constrained_layout(fig, h_pad=p["h_pad"] / height, w_pad=p["w_pad"] / width,
+                                      hspace=p["hspace"], wspace=p["wspace"], rect=p["rect"])
+        except (AttributeError, KeyError, TypeError):
+            # private functions of another matplotlib that take other arguments: its own
+            # layout, which starts from the figure's margins as they were set
+            return super().execute(fig)
 
 
 def constrained_layout(fig: Figure, *, h_pad: float, w_pad: float, hspace: float | None,
