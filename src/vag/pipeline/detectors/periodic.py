@@ -47,6 +47,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vag.pipeline.detectors._chirp import chirp_slips_outside, chirp_trains
 from vag.pipeline.detectors.bursts import irregularity
 
 #: Gaps on either side of a gap from which its local period is estimated.
@@ -333,7 +334,12 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
         bursts[n] = head[::-1] + members + tail
     bursts, counted = _merge(*_tidy(bursts, counted, rules, split=True))
     bursts, counted = _join(bursts, counted, times, weak, scores, rules)
-    return _assemble(times, strong, *_tidy(bursts, counted, rules, split=False))
+    bursts, counted = _tidy(bursts, counted, rules, split=False)
+    # start transients (the period shrinking as the knee speeds up): their slips around
+    chirps = chirp_slips_outside(chirp_trains(
+        times, scores, min_period_s=rules.min_period_s, slot_s=rules.slot_tolerance_s,
+        slot_fraction=rules.period_tolerance), bursts, times[strong])
+    return _assemble(times, strong, bursts + chirps, counted + ["period"] * len(chirps))
 
 
 def _tidy(bursts: list[list[tuple[float, int]]], counted: list[str], rules: PeriodRules, *,

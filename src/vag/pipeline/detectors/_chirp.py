@@ -1,0 +1,233 @@
+"""Start transients: stick-slip trains whose period shrinks as the knee speeds up.
+
+A motion that starts from rest passes through the stick-slip range while its speed ramps
+up: 4-15 slips in its first ~0.1 s, the period shrinking from ~20 ms to ~5 ms (a chirp).
+The local period of `periodic.local_periods` assumes a slowly varying period, so such a
+chirp with a missed slip is cut into its regular pieces, and a chirp of weak slips (5-10
+noise sds, below the event threshold) seeds no burst at all.
+
+Here the chirp is tracked by its own model: the slip rate rising linearly over the last
+few slips (a phase quadratic in time, the speed ramping up), so the next slip is predicted
+from the trend of the gaps, not from their median, and a missed slip is one predicted slot
+without a candidate (its slips are inferred there, as the period rules do). Tracking starts
+from three candidates scoring above `CHIRP_GATE` whose second gap is shorter than the
+first, runs forward while the predicted slots hold candidates and stops where the period
+no longer shrinks (the plateau is the period rules'). A chirp is kept when
+
+- it has `MIN_FOUND` found slips, its last gap at most `MAX_END_RATIO` of its first, and
+  their scores within `MAX_SCORE_SPREAD` of each other (a slip's amplitude does not depend
+  on the velocity; an impact's echoes fade);
+- random candidates would rarely fill its slots (`MIN_SURPRISE`): their rate is that of
+  candidates as strong as its weakest slip over the second before it (the knee at rest);
+- and no burst or event lies in the `MIN_QUIET_S` before it (`chirp_slips_outside`).
+
+It then adds the slips that no burst has: before, between and after the bursts it meets.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.stats import poisson
+
+#: Candidates scoring above this many noise sds may be slips of a chirp.
+CHIRP_GATE = 5.0
+#: The first gap of a chirp is at most this long, s (the slowest start transient's ~20 ms).
+MAX_FIRST_GAP_S = 0.025
+#: Successive gaps of a chirp shrink by at most this factor (20 -> 13 ms: 0.65) ...
+MIN_GAP_RATIO = 0.55
+#: ... and at least by this one (a train whose period no longer shrinks is a plateau,
+#: which the period rules follow).
+MAX_GAP_RATIO = 0.98
+#: A chirp's found slips, at least.
+MIN_FOUND = 4
+#: Its period shrinks to at most this share of its first gap.
+MAX_END_RATIO = 0.8
+#: Its found slips score within this factor of each other: a slip's amplitude does not
+#: depend on the velocity and the gain drifts slowly.
+MAX_SCORE_SPREAD = 2.5
+#: Missed slips in a row that end the tracking.
+MAX_MISSED = 1
+#: A chirp ends where a gap is more than this share of the gap this many before it.
+PLATEAU_RATIO = 0.97
+PLATEAU_LAG = 3
+#: Slips used to fit the local rate trend.
+FIT_SLIPS = 5
+#: The background rate of gated candidates is taken over this window before a chirp,
+#: up to this guard before its first slip, s.
+QUIET_WINDOW_S = 1.0
+QUIET_GUARD_S = 0.004
+#: At least this much of it, s.
+MIN_QUIET_S = 0.25
+#: A chirp is kept when random candidates at that rate would fill its slots with at most
+#: this chance, -log10.
+MIN_SURPRISE = 4.0
+
+
+def _predict(t: np.ndarray, n: np.ndarray) -> float:
+    """Time of slip n[-1] + 1 from a phase quadratic in time fitted to the last slips."""
+    t, n = t[-FIT_SLIPS:], n[-FIT_SLIPS:]
+    t0 = t[-1]
+    x = t - t0
+    deg = 2 if t.size >= 3 else 1
+    c = np.polyfit(x, n - n[-1], deg)
+    if deg == 1:
+        return float(t0 + 1.0 / c[0]) if c[0] > 0 else np.nan
+    a, b = c[0], c[1]
+    # a x^2 + b x + c0 = 1 (the next slip), the root after t0
+    c0 = c[2] - 1.0
+    if b <= 0:
+        return np.nan
+    if abs(a) < 1e-12:
+        return float(t0 - c0 / b)
+    disc = b * b - 4 * a * c0
+    if disc < 0:
+        return np.nan
+    root = (-b + np.sqrt(disc)) / (2 * a)
+    return float(t0 + root) if root > 0 else np.nan
+
+
+def _track(first: int, second: int, third: int, pt: np.ndarray, min_period_s: float,
+           slot_s: float, slot_fraction: float) -> tuple[list[int], list[float], float]:
+    """Found candidates (indices into `pt`), inferred slip times and the slots' summed
+    width (s) of a chirp started by three candidates; a slot is +- min(`slot_s`,
+    `slot_fraction` x period) around the predicted slip, as the period rules' slots."""
+    found = [first, second, third]
+    kept = 2
+    t = [pt[first], pt[second], pt[third]]
+    n = [0, 1, 2]
+    inferred: list[float] = []
+    pending: list[float] = []
+    # the slots' widths after the first slip (the seed's two from its gaps), s
+    widths = [2 * min(slot_s, slot_fraction * (pt[second] - pt[first])),
+              2 * min(slot_s, slot_fraction * (pt[third] - pt[second]))]
+    misses = 0
+    while True:
+        nxt = _predict(np.array(t), np.array(n, dtype=float))
+        if not np.isfinite(nxt):
+            break
+        period = nxt - t[-1]
+        if period < min_period_s or period > MAX_FIRST_GAP_S:
+            break
+        tol = min(slot_s, slot_fraction * period)
+        widths.append(2 * tol)
+        lo, hi = np.searchsorted(pt, [nxt - tol, nxt + tol])
+        if hi > lo:
+            j = int(lo + np.argmin(np.abs(pt[lo:hi] - nxt)))
+            found.append(j)
+            inferred += pending
+            pending = []
+            kept = len(widths)
+            t.append(float(pt[j]))
+            n.append(n[-1] + 1)
+            misses = 0
+            if len(t) > PLATEAU_LAG + 1 and (t[-1] - t[-2]) > PLATEAU_RATIO * (
+                    t[-1 - PLATEAU_LAG] - t[-2 - PLATEAU_LAG]):
+                break  # the period no longer shrinks: the plateau is the period rules'
+        else:
+            misses += 1
+            if misses > MAX_MISSED:
+                break
+            pending.append(nxt)
+            t.append(nxt)
+            n.append(n[-1] + 1)
+    # the trailing inferred slots (`pending`) are not kept: a train ends where slips do
+    return found, inferred, float(np.sum(widths[:kept]))
+
+
+def _surprise(found: int, width_s: float, rate_hz: float) -> float:
+    """-log10 of the chance that random candidates at `rate_hz` fill `found` - 1 of the
+    chirp's slots after its first slip (Poisson, slots of `width_s` in all)."""
+    return float(-poisson.logsf(found - 2, rate_hz * width_s) / np.log(10))
+
+
+def chirp_trains(times: np.ndarray, scores: np.ndarray, *, min_period_s: float,
+                 slot_s: float, slot_fraction: float) -> list[list[tuple[float, int]]]:
+    """Start transients among the candidates (`times` s, `scores` noise sds): per chirp its
+    slips as (time, candidate index; -1 where inferred), in time order; the chirps most
+    unlike random candidates first. `min_period_s`: the shortest gap; a slot is +-
+    min(`slot_s`, `slot_fraction` x period) around the predicted slip."""
+    pool = np.flatnonzero(scores > CHIRP_GATE)
+    pt = times[pool]
+    found_all: list[tuple[float, list[int], list[float]]] = []
+    for i in range(pt.size):
+        # the background before a start transient: the knee at rest
+        lo = max(pt[i] - QUIET_WINDOW_S, float(times[0]))
+        quiet_s = pt[i] - QUIET_GUARD_S - lo
+        if quiet_s < MIN_QUIET_S:
+            continue  # too near the stream's start to know its background
+        a, b = np.searchsorted(pt, [lo, pt[i] - QUIET_GUARD_S])
+        before = np.sort(scores[pool[a:b]])
+        best = None
+        j_hi = np.searchsorted(pt, pt[i] + MAX_FIRST_GAP_S, side="right")
+        for j in range(i + 1, j_hi):
+            g1 = pt[j] - pt[i]
+            if g1 < min_period_s:
+                continue
+            k_lo, k_hi = np.searchsorted(pt, [pt[j] + MIN_GAP_RATIO * g1,
+                                              pt[j] + MAX_GAP_RATIO * g1])
+            for k in range(k_lo, k_hi):
+                found, inferred, width = _track(i, j, k, pt, min_period_s, slot_s,
+                                                slot_fraction)
+                if len(found) < MIN_FOUND:
+                    continue
+                ft = pt[found]
+                if ft[-1] - ft[-2] > MAX_END_RATIO * (ft[1] - ft[0]):
+                    continue  # the period must shrink
+                level = scores[pool[found]]
+                weakest = float(np.min(level))
+                if np.max(level) > MAX_SCORE_SPREAD * weakest:
+                    continue  # slips of one size (an impact's echoes fade)
+                # random candidates as strong as the chirp's weakest found slip
+                n_bg = before.size - np.searchsorted(before, weakest)
+                rate = (n_bg + 1) / quiet_s
+                sur = _surprise(len(found), width, rate)
+                if best is None or sur > best[0]:
+                    best = (sur, found, inferred)
+        if best is not None and best[0] >= MIN_SURPRISE:
+            found_all.append(best)
+    # the most surprising first (`chirp_slips_outside` adds each one's slips not yet had)
+    out: list[list[tuple[float, int]]] = []
+    for _, found, inferred in sorted(found_all, key=lambda b: -b[0]):
+        members = sorted([(float(pt[f]), int(pool[f])) for f in found]
+                         + [(float(x), -1) for x in inferred])
+        out.append(members)
+    return out
+
+
+def chirp_slips_outside(chirps: list[list[tuple[float, int]]],
+                        bursts: list[list[tuple[float, int]]], events_s: np.ndarray,
+                        ) -> list[list[tuple[float, int]]]:
+    """Per chirp (in order) that adds slips, those slips with the slips of the bursts and
+    earlier chirps it meets. A slip is added when no burst or earlier chirp has it: not its
+    candidate and no slip within half the chirp's gap there. So a chirp adds the slips
+    before, between and after the bursts it meets and fills their gaps; inside them their
+    own rules count."""
+    taken = {c for m in bursts for _, c in m if c >= 0}
+    had = [t for m in bursts for t, _ in m]
+    out: list[list[tuple[float, int]]] = []
+    # a start transient starts from rest: no burst and no event (`events_s`) just before
+    busy = np.sort(np.concatenate((had, events_s)))
+    for chirp in chirps:
+        t = np.array([m[0] for m in chirp])
+        gaps = np.diff(t)
+        # (up to two first gaps before it: slips of the transient that the chirp missed)
+        a, b = np.searchsorted(busy, [t[0] - MIN_QUIET_S, t[0] - 2 * MAX_FIRST_GAP_S])
+        if b > a:
+            continue
+        half = 0.5 * np.minimum(np.concatenate((gaps[:1], gaps)),
+                                np.concatenate((gaps, gaps[-1:])))
+        near = np.sort(had)
+        d = np.full(t.size, np.inf)
+        if near.size:
+            j = np.clip(np.searchsorted(near, t), 1, max(near.size - 1, 1))
+            d = np.minimum(np.abs(t - near[j - 1]), np.abs(t - near[np.minimum(j, near.size - 1)]))
+        keep = [m for m, x in zip(chirp, d < half, strict=True) if not x and m[1] not in taken]
+        if keep:
+            taken.update(c for _, c in keep if c >= 0)
+            had += [x for x, _ in keep]
+            # with the bursts (and earlier chirps) it meets, as one train (`_merge` unites
+            # what overlaps, each slip once)
+            lo, hi = t[0] - gaps[0], t[-1] + gaps[-1]
+            out.append(sorted(keep + [m for b in (*bursts, *out) if b[0][0] <= hi and b[-1][0] >= lo
+                                      for m in b]))
+    return out

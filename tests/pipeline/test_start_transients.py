@@ -1,0 +1,88 @@
+"""Start transients (issue 13): the slips of a motion's speed ramp, the period shrinking.
+
+The exact solver's stick-slip while the belt speeds up from rest (piecewise-constant
+velocity, 1 ms steps, the state carried over): 16 slips in 0.15 s, the period shrinking
+from 11.6 to 6.4 ms, then steady sliding. In white noise at which the slips score 5.8-9.2
+noise sds (10th-90th percentile; 13 of the 48 pass the event threshold, 8), no regular
+run forms; the chirp tracker
+(`vag.pipeline.detectors._chirp`) follows the shrinking period on the gated candidates.
+Without it these transients counted 8, 7 and 11 of 16 (docs/detection.md, "Drift and
+patchy friction").
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vag.config import load_config
+from vag.model import ModelParams, simulate_exact
+from vag.pipeline.detect import detect_slips, detection_params
+
+FS = 20_000.0
+PARAMS = ModelParams.from_config(load_config().model)
+STARTS_S = (0.8, 2.3, 3.8)
+
+
+def ramp_stick_slip(fs: float, duration_s: float, starts_s: tuple[float, ...], *,
+                    ramp_s: float = 0.3, velocity_mm_s: float = 9.0, hold_s: float = 0.2,
+                    step_s: float = 0.001) -> tuple[np.ndarray, np.ndarray]:
+    """Acceleration (m/s^2) and break-away times (s) of the exact solver with the belt
+    ramping linearly from rest to `velocity_mm_s` over `ramp_s` from each start."""
+    t = np.arange(round(duration_s * fs)) / fs
+    x = np.zeros(t.size)
+    slips = []
+    for t0 in starts_s:
+        state, a = None, t0
+        while a < t0 + ramp_s + hold_s:
+            v = velocity_mm_s * min(1.0, (a - t0 + step_s) / ramp_s)
+            sol = simulate_exact(PARAMS, velocity_m_s=v * 1e-3, duration_s=step_s,
+                                 state=state, t0_s=a)
+            inside = (t >= a) & (t < a + step_s)
+            x[inside] += sol.sample(t[inside])[2]
+            slips += list(sol.breakaway_times_s)
+            state, a = sol.final_state, a + step_s
+    return x, np.asarray(slips)
+
+
+@pytest.fixture(scope="module")
+def transients():
+    x, slips = ramp_stick_slip(FS, 5.0, STARTS_S)
+    noise = np.random.default_rng(13).normal(0.0, 1.0, x.size)
+    return x, slips, noise
+
+
+def _detect(signal: np.ndarray):
+    return detect_slips(signal, FS, **detection_params(load_config().detect))
+
+
+def test_the_transients_chirp(transients):
+    _, slips, _ = transients
+    for t0 in STARTS_S:
+        s = slips[(slips > t0) & (slips < t0 + 0.6)]
+        g = np.diff(s)
+        assert s.size == 16, s.size
+        assert g[0] > 0.011 and g[-1] < 0.0066 and (np.diff(g) < 0).all(), g
+
+
+def test_weak_start_transients_are_counted(transients):
+    x, slips, noise = transients
+    ev = _detect(x + NOISE_SCALE * noise)
+    found = ev.times_s[ev.in_burst]
+    for t0 in STARTS_S:
+        true = slips[(slips > t0) & (slips < t0 + 0.6)]
+        n = np.count_nonzero((found > t0) & (found < t0 + 0.6))
+        assert abs(n - true.size) <= 3, (t0, n, true.size)  # max(3, 5 %)
+    # what is counted is a slip (inferred ones at their expected time)
+    d = np.min(np.abs(found[:, None] - slips[None, :]), axis=1)
+    assert np.mean(d <= 0.002) >= 0.95, d
+
+
+def test_no_chirps_in_the_noise_alone(transients):
+    _, _, noise = transients
+    ev = _detect(NOISE_SCALE * noise)
+    assert ev.in_burst.sum() == 0, ev.times_s[ev.in_burst]
+
+
+#: White noise sd, m/s^2, at which the slips score 5-10 noise sds.
+NOISE_SCALE = 13.0
