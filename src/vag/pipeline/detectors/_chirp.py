@@ -32,7 +32,7 @@ from scipy.stats import poisson
 #: Candidates scoring above this many noise sds may be slips of a chirp.
 CHIRP_GATE = 5.0
 #: The first gap of a chirp is at most this long, s (the slowest start transient's ~20 ms).
-MAX_FIRST_GAP_S = 0.025
+MAX_FIRST_GAP_S = 0.022
 #: Successive gaps of a chirp shrink by at most this factor (20 -> 13 ms: 0.65) ...
 MIN_GAP_RATIO = 0.55
 #: ... and at least by this one (a train whose period no longer shrinks is a plateau,
@@ -56,8 +56,10 @@ FIT_SLIPS = 5
 #: up to this guard before its first slip, s.
 QUIET_WINDOW_S = 1.0
 QUIET_GUARD_S = 0.004
-#: At least this much of it, s.
+#: At least this much of it, s; and no burst or event may lie in it but for the last
+#: `MISSED_LEAD_S` (two slow first gaps).
 MIN_QUIET_S = 0.25
+MISSED_LEAD_S = 0.05
 #: A chirp is kept when random candidates at that rate would fill its slots with at most
 #: this chance, -log10.
 MIN_SURPRISE = 4.0
@@ -210,8 +212,8 @@ def chirp_slips_outside(chirps: list[list[tuple[float, int]]],
     for chirp in chirps:
         t = np.array([m[0] for m in chirp])
         gaps = np.diff(t)
-        # (up to two first gaps before it: slips of the transient that the chirp missed)
-        a, b = np.searchsorted(busy, [t[0] - MIN_QUIET_S, t[0] - 2 * MAX_FIRST_GAP_S])
+        # (but for the `MISSED_LEAD_S` before it: slips of the transient the chirp missed)
+        a, b = np.searchsorted(busy, [t[0] - MIN_QUIET_S, t[0] - MISSED_LEAD_S])
         if b > a:
             continue
         half = 0.5 * np.minimum(np.concatenate((gaps[:1], gaps)),
