@@ -142,13 +142,14 @@ def _surprise(found: int, width_s: float, rate_hz: float) -> float:
     return float(-poisson.logsf(found - 2, rate_hz * width_s) / np.log(10))
 
 
-def chirp_trains(times: np.ndarray, scores: np.ndarray, *, min_period_s: float,
+def chirp_trains(times: np.ndarray, scores: np.ndarray, *, gate: float, min_period_s: float,
                  slot_s: float, slot_fraction: float) -> list[list[tuple[float, int]]]:
     """Start transients among the candidates (`times` s, `scores` noise sds): per chirp its
     slips as (time, candidate index; -1 where inferred), in time order; the chirps most
     unlike random candidates first. `min_period_s`: the shortest gap; a slot is +-
-    min(`slot_s`, `slot_fraction` x period) around the predicted slip."""
-    pool = np.flatnonzero(scores > CHIRP_GATE)
+    min(`slot_s`, `slot_fraction` x period) around the predicted slip. Candidates score
+    above `CHIRP_GATE` and the period rules' `gate` (``gate_sigma`` 1e9: none)."""
+    pool = np.flatnonzero(scores > max(CHIRP_GATE, gate))
     pt = times[pool]
     found_all: list[tuple[float, list[int], list[float]]] = []
     for i in range(pt.size):

@@ -337,7 +337,8 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
     bursts, counted = _tidy(bursts, counted, rules, split=False)
     # start transients (the period shrinking as the knee speeds up): their slips around
     chirps = chirp_slips_outside(chirp_trains(
-        times, scores, min_period_s=rules.min_period_s, slot_s=rules.slot_tolerance_s,
+        times, scores, gate=rules.gate, min_period_s=rules.min_period_s,
+        slot_s=rules.slot_tolerance_s,
         slot_fraction=rules.period_tolerance), bursts, times[strong])
     return _assemble(times, strong, bursts + chirps, counted + ["period"] * len(chirps))
 
