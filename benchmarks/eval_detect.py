@@ -125,14 +125,14 @@ def report(label: str, rows: list[dict]) -> None:
 
 
 def drift_patchy(config, method: str, n_sessions: int, patches: FrictionPatches | None,
-                 drift: float = 0.6) -> list[dict]:
+                 drift: float = 0.6, first_seed: int = 2000) -> list[dict]:
     """The hard case: 20 kHz, 6 dB, gain drift +-60 %, patchy friction; one row per session."""
     config = config.replace("simulate", gain_drift_fraction=drift)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for k, age in enumerate(np.linspace(22.0, 80.0, n_sessions)):
             path = Path(tmp) / f"p{k}.h5"
-            seed = 2000 + k
+            seed = first_seed + k
             subject = default_subject(config=config, seed=seed, age_years=float(age))
             simulate_session(path, subject=subject, config=config, seed=seed,
                              n_motion_pairs=2, mic_rate_hz=20e3, snr_db=6.0,
@@ -151,6 +151,9 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--patchy", action="store_true")
     parser.add_argument("--case", choices=["drift-patchy"], default=None)
     parser.add_argument("--sessions", type=int, default=10)
+    parser.add_argument("--first-seed", type=int, default=2000,
+                        help="drift-patchy: seed of the first session (2000: the tuned set; "
+                             "others are sessions the detector was not tuned on)")
     args = parser.parse_args(argv)
     config = load_config(None, args.overrides)
     if args.drift is not None:
@@ -161,8 +164,8 @@ def main(argv: list[str]) -> int:
         print(f"method {method}; 20 kHz, 6 dB, gain drift {args.drift or 0.6:g}, {patches}; "
               f"{args.sessions} sessions of 2 motion pairs; overrides {args.overrides}")
         rows = drift_patchy(config, method, args.sessions, patches,
-                            0.6 if args.drift is None else args.drift)
-        report(f"drift {args.drift or 0.6:g}, patchy, 6 dB", rows)
+                            0.6 if args.drift is None else args.drift, args.first_seed)
+        report(f"drift {args.drift or 0.6:g}, patchy, 6 dB, seeds {args.first_seed}+", rows)
         return 0
     ages = [25.0, 45.0, 65.0] if args.quick else [22.0, 35.0, 50.0, 65.0, 80.0]
     pairs = 2

@@ -86,3 +86,22 @@ def test_no_chirps_in_the_noise_alone(transients):
 
 #: White noise sd, m/s^2, at which the slips score 5-10 noise sds.
 NOISE_SCALE = 13.0
+
+
+@pytest.mark.parametrize("gain", [1.0, 4.0])
+def test_seeds_skipped_by_the_quiet_rule_change_nothing(transients, monkeypatch, gain):
+    """`chirp_trains(busy_s=)` tracks no chirp from a seed that `chirp_slips_outside`
+    would drop (a speed-up only): the same events with and without it, on the weak
+    transients and on strong ones (bursts and events everywhere before the seeds)."""
+    from vag.pipeline.detectors import _chirp, periodic
+
+    x, _, noise = transients
+    signal = gain * x + NOISE_SCALE * noise
+    fast = _detect(signal)
+    original = _chirp.chirp_trains
+    monkeypatch.setattr(periodic, "chirp_trains",
+                        lambda *a, busy_s=None, **k: original(*a, **k))
+    slow = _detect(signal)
+    assert fast.times_s.size > 0
+    for name in ("times_s", "burst_ids", "inferred", "sample_indices"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name), err_msg=name)

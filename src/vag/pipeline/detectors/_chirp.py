@@ -143,16 +143,26 @@ def _surprise(found: int, width_s: float, rate_hz: float) -> float:
 
 
 def chirp_trains(times: np.ndarray, scores: np.ndarray, *, gate: float, min_period_s: float,
-                 slot_s: float, slot_fraction: float) -> list[list[tuple[float, int]]]:
+                 slot_s: float, slot_fraction: float, busy_s: np.ndarray | None = None
+                 ) -> list[list[tuple[float, int]]]:
     """Start transients among the candidates (`times` s, `scores` noise sds): per chirp its
     slips as (time, candidate index; -1 where inferred), in time order; the chirps most
     unlike random candidates first. `min_period_s`: the shortest gap; a slot is +-
     min(`slot_s`, `slot_fraction` x period) around the predicted slip. Candidates score
-    above `CHIRP_GATE` and the period rules' `gate` (``gate_sigma`` 1e9: none)."""
+    above `CHIRP_GATE` and the period rules' `gate` (``gate_sigma`` 1e9: none).
+
+    `busy_s` (sorted; `busy_times`): no chirp is tracked from a first slip that has one of
+    these times in the `MIN_QUIET_S` before it (but for the last `MISSED_LEAD_S`), as
+    `chirp_slips_outside` would drop it: inside a long train no seed is tried at all."""
     pool = np.flatnonzero(scores > max(CHIRP_GATE, gate))
     pt = times[pool]
+    if busy_s is not None and pt.size:
+        a, b = np.searchsorted(busy_s, [pt - MIN_QUIET_S, pt - MISSED_LEAD_S])
+        seeds = np.flatnonzero(b <= a)
+    else:
+        seeds = np.arange(pt.size)
     found_all: list[tuple[float, list[int], list[float]]] = []
-    for i in range(pt.size):
+    for i in seeds.tolist():
         # the background before a start transient: the knee at rest
         lo = max(pt[i] - QUIET_WINDOW_S, float(times[0]))
         quiet_s = pt[i] - QUIET_GUARD_S - lo
@@ -197,6 +207,12 @@ def chirp_trains(times: np.ndarray, scores: np.ndarray, *, gate: float, min_peri
     return out
 
 
+def busy_times(bursts: list[list[tuple[float, int]]], events_s: np.ndarray) -> np.ndarray:
+    """The slips of `bursts` and the events, sorted, s: where a start transient cannot be
+    (it starts from rest)."""
+    return np.sort(np.concatenate(([t for m in bursts for t, _ in m], events_s)))
+
+
 def chirp_slips_outside(chirps: list[list[tuple[float, int]]],
                         bursts: list[list[tuple[float, int]]], events_s: np.ndarray,
                         ) -> list[list[tuple[float, int]]]:
@@ -209,7 +225,7 @@ def chirp_slips_outside(chirps: list[list[tuple[float, int]]],
     had = [t for m in bursts for t, _ in m]
     out: list[list[tuple[float, int]]] = []
     # a start transient starts from rest: no burst and no event (`events_s`) just before
-    busy = np.sort(np.concatenate((had, events_s)))
+    busy = busy_times(bursts, events_s)
     for chirp in chirps:
         t = np.array([m[0] for m in chirp])
         gaps = np.diff(t)

@@ -47,7 +47,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vag.pipeline.detectors._chirp import chirp_slips_outside, chirp_trains
+from vag.pipeline.detectors._chirp import busy_times, chirp_slips_outside, chirp_trains
 from vag.pipeline.detectors.bursts import irregularity
 
 #: Gaps on either side of a gap from which its local period is estimated.
@@ -338,8 +338,8 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
     # start transients (the period shrinking as the knee speeds up): their slips around
     chirps = chirp_slips_outside(chirp_trains(
         times, scores, gate=rules.gate, min_period_s=rules.min_period_s,
-        slot_s=rules.slot_tolerance_s,
-        slot_fraction=rules.period_tolerance), bursts, times[strong])
+        slot_s=rules.slot_tolerance_s, slot_fraction=rules.period_tolerance,
+        busy_s=busy_times(bursts, times[strong])), bursts, times[strong])
     return _assemble(times, strong, bursts + chirps, counted + ["period"] * len(chirps))
 
 
