@@ -14,7 +14,6 @@ import pytest
 from vag.report import _csv
 from vag.report._csv import CsvError, EmptyCsvError, read_csv_table
 
-
 # --- the oracle: read_csv_table as it was at 342b251, reading the whole file at once ---
 
 def _old_read(path):
@@ -83,7 +82,7 @@ def _outcome(read, path):
     """(table, cells) or the (type, message) of the error."""
     try:
         table, cells = read(path)
-    except Exception as exc:  # noqa: BLE001 - the error itself is compared
+    except Exception as exc:
         return type(exc), str(exc)
     return ({name: table[name] for name in table.columns} if hasattr(table, "columns")
             else table), {name: list(cells[name]) for name in cells}

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import csv
 import io
+import itertools
 import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
@@ -107,31 +108,22 @@ class _Part:
 
 def _read_chunks(reader: Iterator[list[str]]) -> tuple[list[str], list[list[_Part]]]:
     """The header, and each chunk of `CHUNK_ROWS` rows typed column by column."""
-    rows = (row for row in reader if row)
+    rows = filter(None, reader)  # not the blank lines
     header = next(rows, None)
     if header is None:
         raise EmptyCsvError("no columns to parse from file")
     width = len(header)
     words: list[dict[str, str]] = [{} for _ in range(width)]
     chunks: list[list[_Part]] = []
-    chunk: list[list[str]] = []
-    for row in rows:
-        if len(row) > width:
+    while (chunk := list(itertools.islice(rows, CHUNK_ROWS))) or not chunks:
+        lengths = set(map(len, chunk))
+        if lengths and max(lengths) > width:
             raise _TooWide
-        chunk.append(row)
-        if len(chunk) == CHUNK_ROWS:
-            chunks.append(_typed_chunk(chunk, width, words))
-            chunk = []
-    if chunk or not chunks:
-        chunks.append(_typed_chunk(chunk, width, words))
+        short = bool(lengths) and min(lengths) < width
+        chunks.append([_part([row[i] if i < len(row) else "" for row in chunk] if short
+                             else [row[i] for row in chunk], words[i])
+                       for i in range(width)])
     return header, chunks
-
-
-def _typed_chunk(rows: list[list[str]], width: int,
-                 words: list[dict[str, str]]) -> list[_Part]:
-    short = any(len(row) < width for row in rows)
-    return [_part([row[i] if i < len(row) else "" for row in rows] if short
-                  else [row[i] for row in rows], words[i]) for i in range(width)]
 
 
 def _part(cells: list[str], words: dict[str, str]) -> _Part:
@@ -167,6 +159,8 @@ def _cells_of(parts: list[_Part]) -> list[str] | None:
     """The column's cells as its chunks kept them, or None when one kept only numbers."""
     if any(p.cells is None and p.present for p in parts):
         return None
+    if len(parts) == 1 and parts[0].cells is not None:
+        return parts[0].cells
     return [c for p in parts for c in (p.cells if p.cells is not None else [""] * p.size)]
 
 
