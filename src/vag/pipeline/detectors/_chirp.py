@@ -214,23 +214,22 @@ def busy_times(bursts: list[list[tuple[float, int]]], events_s: np.ndarray) -> n
 
 
 def chirp_slips_outside(chirps: list[list[tuple[float, int]]],
-                        bursts: list[list[tuple[float, int]]], events_s: np.ndarray,
+                        bursts: list[list[tuple[float, int]]], busy_s: np.ndarray,
                         ) -> list[list[tuple[float, int]]]:
     """Per chirp (in order) that adds slips, those slips with the slips of the bursts and
     earlier chirps it meets. A slip is added when no burst or earlier chirp has it: not its
     candidate and no slip within half the chirp's gap there. So a chirp adds the slips
     before, between and after the bursts it meets and fills their gaps; inside them their
-    own rules count."""
+    own rules count. `busy_s`: `busy_times` of the bursts and the events."""
     taken = {c for m in bursts for _, c in m if c >= 0}
     had = [t for m in bursts for t, _ in m]
     out: list[list[tuple[float, int]]] = []
-    # a start transient starts from rest: no burst and no event (`events_s`) just before
-    busy = busy_times(bursts, events_s)
     for chirp in chirps:
         t = np.array([m[0] for m in chirp])
         gaps = np.diff(t)
-        # (but for the `MISSED_LEAD_S` before it: slips of the transient the chirp missed)
-        a, b = np.searchsorted(busy, [t[0] - MIN_QUIET_S, t[0] - MISSED_LEAD_S])
+        # a start transient starts from rest: no burst or event (`busy_s`, `busy_times`)
+        # just before it (but for the `MISSED_LEAD_S` before it: slips the chirp missed)
+        a, b = np.searchsorted(busy_s, [t[0] - MIN_QUIET_S, t[0] - MISSED_LEAD_S])
         if b > a:
             continue
         half = 0.5 * np.minimum(np.concatenate((gaps[:1], gaps)),

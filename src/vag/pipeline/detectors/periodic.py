@@ -336,10 +336,11 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
     bursts, counted = _join(bursts, counted, times, weak, scores, rules)
     bursts, counted = _tidy(bursts, counted, scores, rules, split=False)
     # start transients (the period shrinking as the knee speeds up): their slips around
+    busy = busy_times(bursts, times[strong])  # where no start transient can begin
     chirps = chirp_slips_outside(chirp_trains(
         times, scores, gate=rules.gate, min_period_s=rules.min_period_s,
         slot_s=rules.slot_tolerance_s, slot_fraction=rules.period_tolerance,
-        busy_s=busy_times(bursts, times[strong])), bursts, times[strong])
+        busy_s=busy), bursts, busy)
     return _assemble(times, strong, bursts + chirps, counted + ["period"] * len(chirps))
 
 
