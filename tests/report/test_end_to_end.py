@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 
 import numpy as np
@@ -92,3 +93,55 @@ def test_simulate_process_report(tmp_path):
     result = runner.invoke(app, ["report", str(out)])
     assert result.exit_code == 0, result.output
     assert (out / "report.html").read_text() == html
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="needs os.fork")
+def test_process_draws_the_same_report_on_a_standby(tmp_path, monkeypatch):
+    """`vag process` with several CPUs draws the report in a forked standby process, its
+    figures side by side: the same bytes as with one CPU (drawn in turn, here), and the
+    same again when the standby fails to get ready (the report is then drawn here)."""
+    from typer.testing import CliRunner
+
+    import vag._fork
+    import vag.cli.process
+    from vag.cli.main import app
+    from vag.simulate import simulate_session
+
+    session = simulate_session(tmp_path / "sim.h5", seed=3, n_motion_pairs=2,
+                               velocities_deg_s=[5.0, 16.0], mic_rate_hz=8000.0)
+    stamp = re.compile(rb"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ")  # when it was processed
+    runs = {}
+
+    def broken() -> None:
+        raise ImportError("no matplotlib here")
+
+    _PID_LOG[:] = [tmp_path / "pids.txt"]
+    monkeypatch.setattr(vag.cli.process, "_write_report", _write_report_logged)
+    for name, cpus, preload in [("one cpu", 1, None), ("standby", 2, None),
+                                ("broken standby", 2, broken)]:
+        monkeypatch.setattr(vag._fork, "available_cpus", lambda cpus=cpus: cpus)
+        if preload is not None:
+            monkeypatch.setattr(vag.cli.process, "_preload_report", preload)
+        out = tmp_path / name
+        result = CliRunner().invoke(app, ["process", str(session), "--out", str(out)])
+        assert result.exit_code == 0, result.output
+        runs[name] = {p.relative_to(out).as_posix(): stamp.sub(b"T", p.read_bytes())
+                      for p in sorted(out.rglob("*")) if p.is_file()}
+    assert len(runs["one cpu"]) == 8  # 4 outputs, report.html and 3 figures
+    assert runs["standby"] == runs["one cpu"] == runs["broken standby"]
+    drawn_by = [int(line) for line in (tmp_path / "pids.txt").read_text().split()]
+    assert [pid == os.getpid() for pid in drawn_by] == [True, False, True]
+
+
+#: Where `_write_report_logged` appends the pid of the process that draws a report.
+_PID_LOG: list = []
+
+
+def _write_report_logged(folder, **kwargs):
+    """`vag.cli.process._write_report`, noting which process ran it (a module-level
+    function: the standby gets it by reference, pickled)."""
+    from vag.report import write_subject_report
+
+    with open(_PID_LOG[0], "a") as log:
+        log.write(f"{os.getpid()}\n")
+    return write_subject_report(folder, **kwargs)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import json
+import os
 import re
 
 import matplotlib.image as mpimg
@@ -176,3 +177,15 @@ def test_damaged_folder_is_one_line(outputs_factory):
     with pytest.raises(VagError, match=r"events.csv: empty file"):
         write_subject_report(out)
     assert not (out / "report.html").exists()
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="needs os.fork")
+@pytest.mark.parametrize("kind", ["crepitus", "no_crepitus", "no_goniometer"])
+def test_figures_drawn_side_by_side_are_the_same_bytes(outputs_factory, kind):
+    out = outputs_factory(kind=kind)
+    pages, pngs = [], []
+    for workers in (1, 2, 4):
+        pages.append(write_subject_report(out, workers=workers).read_bytes())
+        pngs.append({p.name: p.read_bytes() for p in (out / "figures").iterdir()})
+    assert pages[0] == pages[1] == pages[2]
+    assert pngs[0] == pngs[1] == pngs[2] and len(pngs[0]) >= 2

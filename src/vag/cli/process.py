@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -55,14 +57,11 @@ def process(
     cfg = get_config(config, set_)
     target = out or default_out_dir(session)
     check_replaceable(target, keep=[session])  # before the work, not after it
-    also = None
-    if not no_report:
-        from vag.report import write_subject_report
-
-        also = write_subject_report
-    with imports_frozen():
-        result = process_session(session, config=cfg, pipeline=pipeline)
-        out_dir = write_outputs(result, target, also=also)
+    with contextlib.ExitStack() as stack:
+        also = None if no_report else _report_writer(stack)
+        with imports_frozen():
+            result = process_session(session, config=cfg, pipeline=pipeline)
+            out_dir = write_outputs(result, target, also=also)
     for warning in result.summary.warnings:
         typer.echo(f"vag: warning: {warning}", err=True)
     if as_json:
@@ -78,6 +77,39 @@ def process(
         line += f", data's estimate {s.estimated_bifurcation_deg_s:.2f} deg/s"
     typer.echo(line)
     typer.echo(f"wrote {out_dir}")
+
+
+def _report_writer(stack: contextlib.ExitStack) -> Callable[..., Path]:
+    """The report writer for `write_outputs`' ``also``, drawn on the other CPUs.
+
+    With more than one CPU (and ``os.fork``), a standby copy of this process is made now,
+    before matplotlib is imported: it imports the report while this one runs the
+    pipeline, then draws the report from the written files, its figures side by side
+    (`vag._fork`). The report is the same bytes; only the waiting is shorter. Otherwise
+    (or if the standby fails) it is drawn here.
+    """
+    from vag._fork import Standby, available_cpus
+
+    workers = available_cpus()
+    if workers <= 1:
+        return _write_report
+    standby = stack.enter_context(Standby(_preload_report))
+
+    def write(folder: Path, **kwargs: object) -> Path:
+        return standby.run(_write_report, folder, workers=workers, **kwargs)
+    return write
+
+
+def _preload_report() -> None:
+    from vag.report.subject import preload
+
+    preload()
+
+
+def _write_report(folder: Path, **kwargs: Any) -> Path:
+    from vag.report import write_subject_report
+
+    return write_subject_report(folder, **kwargs)
 
 
 def register(app: typer.Typer) -> None:

@@ -32,12 +32,15 @@ def report(
     was processed with), changed by any --set; with --config, the defaults changed by that
     file and the --set options instead.
     """
+    from vag._fork import available_cpus
     from vag.report import write_subject_report
 
+    workers = available_cpus()  # the figures side by side
     if config is not None:
-        path = write_subject_report(out_dir, config=get_config(config, set_))
+        path = write_subject_report(out_dir, config=get_config(config, set_),
+                                    workers=workers)
     else:
-        path = write_subject_report(out_dir, overrides=set_ or ())
+        path = write_subject_report(out_dir, overrides=set_ or (), workers=workers)
     figures = sorted(p.name for p in (path.parent / "figures").glob("fig*.png"))
     if as_json:
         print_json({"report": str(path), "figures": [str(path.parent / "figures" / f)

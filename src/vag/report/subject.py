@@ -6,7 +6,7 @@ import contextlib
 import gc
 import math
 import re
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -15,6 +15,7 @@ import numpy as np
 
 from vag import __version__
 from vag._atomic import write_bytes, write_text
+from vag._fork import run_tasks
 from vag._json import finite_or_none as _number  # None for null, NaN or not a number
 from vag._summary import SessionSummary
 from vag.config import Config, load_config, with_overrides
@@ -98,7 +99,7 @@ class ModelLines:
 
 
 def write_subject_report(out_dir: str | Path, *, config: Config | None = None,
-                         overrides: Sequence[str] = ()) -> Path:
+                         overrides: Sequence[str] = (), workers: int = 1) -> Path:
     """Write ``report.html`` and ``figures/*.png`` into a `vag process` output folder.
 
     Parameters
@@ -115,6 +116,11 @@ def write_subject_report(out_dir: str | Path, *, config: Config | None = None,
     overrides : sequence of str
         ``section.key=value`` changes applied on top (of `config`, or of the recorded
         configuration), e.g. ``["model.damping_ratio=0.34"]``.
+    workers : int
+        More than 1: the figures are drawn at the same time in forked copies of this
+        process (`vag._fork`; where ``os.fork`` exists), the same bytes as with 1,
+        in about the time of the longest figure instead of the sum. The CLI passes the
+        number of CPUs; `vag batch`, whose sessions run in parallel already, passes 1.
 
     Returns
     -------
@@ -129,7 +135,17 @@ def write_subject_report(out_dir: str | Path, *, config: Config | None = None,
         For an override that names an unknown key or a value out of range.
     """
     with _collector_paused():
-        return _write_subject_report(out_dir, config=config, overrides=overrides)
+        return _write_subject_report(out_dir, config=config, overrides=overrides,
+                                     workers=workers)
+
+
+def preload() -> None:
+    """Import what `write_subject_report` imports only when it first draws (matplotlib's
+    Agg canvas, the model's orbit), for a process that gets ready before its data is."""
+    import matplotlib.backends.backend_agg  # noqa: F401
+    from PIL import Image  # noqa: F401
+
+    from vag.model import ModelParams, critical_velocity_m_s, simulate_exact  # noqa: F401
 
 
 @contextlib.contextmanager
@@ -150,7 +166,7 @@ def _collector_paused() -> Iterator[None]:
 
 
 def _write_subject_report(out_dir: str | Path, *, config: Config | None,
-                          overrides: Sequence[str]) -> Path:
+                          overrides: Sequence[str], workers: int) -> Path:
     outputs = read_process_outputs(out_dir)
     notes: list[str] = [str(w) for w in outputs.summary.warnings]
     processing, note = _recorded_config(outputs.summary)
@@ -165,8 +181,14 @@ def _write_subject_report(out_dir: str | Path, *, config: Config | None,
     lines = model_lines(config)
     outputs, changes = with_model(outputs, config, lines)
     notes += _config_notes(differ, changes)
-    figures = _figures(outputs, config, lines, notes)
-    listen = audio.players(outputs, config, notes)
+    drawings = _figures(outputs, config, lines, notes)
+    heard: list[str] = []  # the players' notes, after the figures' as before
+
+    def players() -> tuple[list[dict[str, Any]], list[str]]:
+        return audio.players(outputs, config, heard), heard
+    # The players (they read the session file) here, the figures in children if allowed.
+    (listen, heard), *figures = run_tasks([players, *drawings], workers=workers)
+    notes += heard
     page = render("subject.html", **_context(outputs, config, lines, figures, notes,
                                              changed_keys=[k for k, _, _ in differ]),
                   players=listen, audio_rate=audio.AUDIO_RATE_HZ, model_s=audio.MODEL_MAX_S,
@@ -315,18 +337,22 @@ def _recorded_config(summary: SessionSummary) -> tuple[Config, str | None]:
 
 
 def _figures(outputs: ProcessOutputs, config: Config, lines: ModelLines,
-             notes: list[str]) -> list[RenderedFigure]:
+             notes: list[str]) -> list[Callable[[], RenderedFigure]]:
+    """The report's figures, each as a task that draws and encodes it (`vag._fork.run_tasks`);
+    `notes` gets what the figures leave out, and why."""
     summary, trace = outputs.summary, outputs.trace
     unit = str(summary.mic_unit or "a.u.")
     settings = {"dpi": config.report.dpi, "max_width_px": config.report.max_width_px}
     figures = []
 
-    fig = plot_session(trace, motions=outputs.motions_table, events=outputs.events_table,
-                       mic_unit=unit,
-                       bad_spans_s=outputs.bad_spans_s)
-    figures.append(render_figure(fig, key="fig1_session", number="1",
-                                 title="The whole session",
-                                 caption=captions.session(outputs), **settings))
+    def session() -> RenderedFigure:
+        fig = plot_session(trace, motions=outputs.motions_table,
+                           events=outputs.events_table, mic_unit=unit,
+                           bad_spans_s=outputs.bad_spans_s)
+        return render_figure(fig, key="fig1_session", number="1",
+                             title="The whole session", caption=captions.session(outputs),
+                             **settings)
+    figures.append(session)
 
     has_burst = trace["zoom_t_s"].size >= 2
     velocity_mm_s, why = orbit_velocity_mm_s(
@@ -338,34 +364,41 @@ def _figures(outputs: ProcessOutputs, config: Config, lines: ModelLines,
     events = outputs.events_table
     if "inferred" in events:  # a slip inferred from its burst's period was not seen: no marker
         events = events.rows(~np.asarray(events["inferred"]).astype(bool))
-    fig = plot_burst(trace["zoom_t_s"], trace["zoom_mic"], trace["zoom_dmic"], orbit=orbit,
-                     event_times_s=np.asarray(events["time_s"], dtype=float), mic_unit=unit,
-                     no_burst_reason="No stick-slip burst was detected in this session, "
-                     "so there is no measured orbit to show.")
-    figures.append(render_figure(fig, key="fig2_burst", number="2",
-                                 title="A stick-slip burst in time and in state space"
-                                 if has_burst else "The model's stick-slip orbit",
-                                 caption=captions.burst(trace, orbit, why, lines, has_burst),
-                                 **settings))
+
+    def burst() -> RenderedFigure:
+        fig = plot_burst(trace["zoom_t_s"], trace["zoom_mic"], trace["zoom_dmic"],
+                         orbit=orbit, event_times_s=np.asarray(events["time_s"], dtype=float),
+                         mic_unit=unit,
+                         no_burst_reason="No stick-slip burst was detected in this session, "
+                         "so there is no measured orbit to show.")
+        return render_figure(fig, key="fig2_burst", number="2",
+                             title="A stick-slip burst in time and in state space"
+                             if has_burst else "The model's stick-slip orbit",
+                             caption=captions.burst(trace, orbit, why, lines, has_burst),
+                             **settings)
+    figures.append(burst)
 
     upward = outputs.upward_table
     if len(upward):
         estimate = _number(summary.estimated_bifurcation_deg_s)
         ci = (_number(summary.estimated_bifurcation_ci_low_deg_s),
               _number(summary.estimated_bifurcation_ci_high_deg_s))
-        fig = plot_velocity(
-            upward, critical_deg_s=lines.critical_deg_s,
-            critical_low_damping_deg_s=lines.critical_low_damping_deg_s,
-            critical_high_damping_deg_s=lines.critical_high_damping_deg_s,
-            damping_ratio=lines.damping_ratio, sliding_radius_mm=lines.sliding_radius_mm,
-            crepitus_min_cycles=config.count.crepitus_min_cycles,
-            crepitus_skip_s=config.count.crepitus_skip_s,
-            estimate_deg_s=estimate, estimate_ci_deg_s=ci,
-            confidence_level=config.compare.confidence_level)
-        figures.append(render_figure(
-            fig, key="fig3_velocity", number="3",
-            title="Stick-slip cycles against angular velocity",
-            caption=captions.velocity(upward, lines, config, estimate, ci), **settings))
+
+        def velocity() -> RenderedFigure:
+            fig = plot_velocity(
+                upward, critical_deg_s=lines.critical_deg_s,
+                critical_low_damping_deg_s=lines.critical_low_damping_deg_s,
+                critical_high_damping_deg_s=lines.critical_high_damping_deg_s,
+                damping_ratio=lines.damping_ratio, sliding_radius_mm=lines.sliding_radius_mm,
+                crepitus_min_cycles=config.count.crepitus_min_cycles,
+                crepitus_skip_s=config.count.crepitus_skip_s,
+                estimate_deg_s=estimate, estimate_ci_deg_s=ci,
+                confidence_level=config.compare.confidence_level)
+            return render_figure(
+                fig, key="fig3_velocity", number="3",
+                title="Stick-slip cycles against angular velocity",
+                caption=captions.velocity(upward, lines, config, estimate, ci), **settings)
+        figures.append(velocity)
         if estimate is None:
             notes.append("the bifurcation velocity could not be estimated from these "
                          f"motions (the estimate needs at least "
