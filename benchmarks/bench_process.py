@@ -7,7 +7,10 @@ seed 16; 127 s). Then, in interleaved rounds, each a fresh whole process:
 - the floor: ``python benchmarks/io_floor.py SESSION`` (read both streams, one
   ``sosfiltfilt`` band-pass of the mic; interpreter start and imports included);
 - ``python -m vag process SESSION --out DIR --no-report``;
-- ``python -m vag process SESSION --out DIR`` (report.html and figures included).
+- ``python -m vag process SESSION --out DIR`` (report.html and figures included); with
+  more than one CPU it draws the report on a standby process, its figures side by side
+  (docs/reports.md), so the same command held to one CPU is timed beside it
+  (``report_1cpu``, Linux).
 
 Wall clock and CPU time (user + system of the child, from ``os.wait4``) are taken for
 each; the ratios are medians over rounds of the per-round ratios, so each compares runs
@@ -53,6 +56,9 @@ SIMULATE = ["--motions", "4", "--velocity-deg-s", "3", "--velocity-deg-s", "6",
 ENV = {**{k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"},
        "MPLBACKEND": "Agg"}
 
+#: Whether a child can be held to one CPU (Linux): the "report_1cpu" row.
+ONE_CPU = hasattr(os, "sched_setaffinity") and len(os.sched_getaffinity(0)) > 1
+
 #: In the warm worker: time each kind of work in turn, after one warm-up of each.
 WARM_CODE = """
 import json, sys, time
@@ -79,11 +85,16 @@ print(json.dumps(times))
 """
 
 
-def run_rusage(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float]:
-    """Run `cmd` as a child; (wall s, CPU s of that child alone: user + system, os.wait4)."""
+def run_rusage(cmd: list[str], env: dict[str, str] | None = None, *,
+               one_cpu: bool = False) -> tuple[float, float]:
+    """Run `cmd` as a child; (wall s, CPU s of that child and the children it waited for:
+    user + system, os.wait4). `one_cpu`: the child may run on one CPU only (its affinity),
+    so `vag process` draws its report in turn, in the process."""
     start = time.perf_counter()
+    pin = (lambda: os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})) if one_cpu \
+        else None
     child = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                             env=env or ENV)
+                             env=env or ENV, preexec_fn=pin)
     err = child.stderr.read()
     _, status, usage = os.wait4(child.pid, 0)
     wall = time.perf_counter() - start
@@ -130,17 +141,23 @@ def main(argv: list[str]) -> int:
             "report": [py, "-m", "vag", "process", str(session), "--out", str(tmp / "out_b")],
         }
         envs = dict.fromkeys(cmds, ENV)
+        # With more than one CPU `vag process` draws its report on a standby process, its
+        # figures side by side (docs/reports.md): the same command on one CPU beside it.
+        pinned = {"report_1cpu"} if ONE_CPU else set()
+        if pinned:
+            cmds["report_1cpu"] = [*cmds["report"][:6], str(tmp / "out_c")]
+            envs["report_1cpu"] = ENV
         if baseline:
             for key in ("no_report", "report"):
                 cmds[f"base_{key}"] = [*cmds[key][:6], str(tmp / f"base_{key}"),
                                        *cmds[key][7:]]
                 envs[f"base_{key}"] = base_env
         for key, cmd in cmds.items():  # warm-up: page cache, .pyc files, output folders
-            run_rusage(cmd, envs[key])
+            run_rusage(cmd, envs[key], one_cpu=key in pinned)
         times: dict[str, list[tuple[float, float]]] = {k: [] for k in cmds}
         for _ in range(rounds):
             for key, cmd in cmds.items():
-                times[key].append(run_rusage(cmd, envs[key]))
+                times[key].append(run_rusage(cmd, envs[key], one_cpu=key in pinned))
         summary = json.loads((tmp / "out_b" / "summary.json").read_text())
         print(f"session: {summary['duration_s']:.1f} s at {summary['mic_rate_hz']:g} Hz, "
               f"two streams, {summary['n_events']} slips; whole processes, medians of "
@@ -154,6 +171,10 @@ def main(argv: list[str]) -> int:
             print(f"{label}: {rw:.2f}x the floor (wall clock), {rc:.2f}x (CPU)")
             ok &= verdict(rw <= target, f"target {label} <= {target:g}x floor: {rw:.2f}x "
                           f"(CPU {rc:.2f}x)")
+            if key == "report" and pinned:
+                pw = ratio(times["report_1cpu"], times["floor"], 0)
+                pc = ratio(times["report_1cpu"], times["floor"], 1)
+                print(f"  on one CPU (drawn in turn): {pw:.2f}x (wall), {pc:.2f}x (CPU)")
             if baseline:
                 bw = ratio(times[f"base_{key}"], times["floor"], 0)
                 bc = ratio(times[f"base_{key}"], times["floor"], 1)
