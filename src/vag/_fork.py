@@ -13,9 +13,11 @@ arrive whole) is not reported from there: the parent runs that task itself, in t
 error surfaces exactly as without children (same exception, same message), and a child
 that could not work costs only time.
 
-Only where ``os.fork`` exists (Linux, macOS, the BSDs) and more than one CPU is available;
-elsewhere, and for one task or one worker, the tasks run in turn. `vag batch` does not use
-this: its sessions are already spread over worker processes.
+Only on Linux (`FORK_OK`) and with more than one CPU: macOS has ``os.fork`` too, but its
+system libraries (Accelerate, which numpy's BLAS may be, and the Objective-C runtime) are
+not safe to use in a forked child, which is why Python's own multiprocessing stopped
+forking there. Elsewhere, and for one task or one worker, the tasks run in turn. `vag
+batch` does not use this: its sessions are already spread over worker processes.
 """
 
 from __future__ import annotations
@@ -31,6 +33,9 @@ from collections.abc import Callable, Iterator, Sequence
 from typing import TypeVar
 
 T = TypeVar("T")
+
+#: Whether children are forked at all (see the module's docstring).
+FORK_OK = hasattr(os, "fork") and sys.platform.startswith("linux")
 
 
 def available_cpus() -> int:
@@ -66,7 +71,7 @@ def run_tasks(tasks: Sequence[Callable[[], T]], *, workers: int = 1) -> list[T]:
         What a task raises, from this process (a failed child's tasks are run again here).
     """
     n = min(workers, len(tasks))
-    if n <= 1 or not hasattr(os, "fork"):
+    if n <= 1 or not FORK_OK:
         return [task() for task in tasks]
     groups = [list(tasks[i::n]) for i in range(n)]
     children: list[tuple[int, int] | None] = []
@@ -157,14 +162,14 @@ class Standby:
 
     `vag process` makes one before its pipeline, to import matplotlib and the report on the
     second CPU while the first detects slips; the report is then drawn there from the
-    written files. Use it as a context manager, or call `close`. Where ``os.fork`` is
-    missing, or the fork fails, nothing is made and `run` calls here.
+    written files. Use it as a context manager, or call `close`. Where children are not
+    forked (`FORK_OK`), or the fork fails, nothing is made and `run` calls here.
     """
 
     def __init__(self, prepare: Callable[[], object]) -> None:
         self._child: tuple[int, int] | None = None
         self._request_fd: int | None = None
-        if not hasattr(os, "fork"):
+        if not FORK_OK:
             return
         request_r, request_w = os.pipe()
 

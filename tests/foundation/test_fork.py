@@ -7,9 +7,9 @@ import signal
 
 import pytest
 
-from vag._fork import Standby, available_cpus, run_tasks
+from vag._fork import FORK_OK, Standby, available_cpus, run_tasks
 
-pytestmark = pytest.mark.skipif(not hasattr(os, "fork"), reason="needs os.fork")
+pytestmark = pytest.mark.skipif(not FORK_OK, reason="forks on Linux only")
 
 PARENT = os.getpid()
 #: Set by `_prepare` in the process that ran it.
@@ -130,3 +130,11 @@ def test_standby_closed_unused_leaves_no_child():
 
 def test_available_cpus_is_positive():
     assert available_cpus() >= 1
+
+
+def test_where_children_are_not_forked_everything_runs_here(monkeypatch):
+    monkeypatch.setattr("vag._fork.FORK_OK", False)
+    assert run_tasks([_pid] * 3, workers=3) == [PARENT] * 3
+    with Standby(_prepare) as standby:
+        assert standby.run(_where, "z") == ("z", PARENT, [])
+    assert PREPARED == []

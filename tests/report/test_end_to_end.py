@@ -8,6 +8,7 @@ import re
 import numpy as np
 import pytest
 
+import vag._fork
 from vag.config import load_config
 from vag.io import Calibration, StreamData, StreamInfo, Subject, write_session
 
@@ -95,7 +96,7 @@ def test_simulate_process_report(tmp_path):
     assert (out / "report.html").read_text() == html
 
 
-@pytest.mark.skipif(not hasattr(os, "fork"), reason="needs os.fork")
+@pytest.mark.skipif(not vag._fork.FORK_OK, reason="forks on Linux only")
 def test_process_draws_the_same_report_on_a_standby(tmp_path, monkeypatch):
     """`vag process` with several CPUs draws the report in a forked standby process, its
     figures side by side: the same bytes as with one CPU (drawn in turn, here), and the

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import io
 import json
-import os
 import re
 
 import matplotlib.image as mpimg
 import pytest
 
+import vag._fork
 from vag._summary import SessionSummary
 from vag.config import load_config
 from vag.errors import VagError
@@ -179,7 +179,7 @@ def test_damaged_folder_is_one_line(outputs_factory):
     assert not (out / "report.html").exists()
 
 
-@pytest.mark.skipif(not hasattr(os, "fork"), reason="needs os.fork")
+@pytest.mark.skipif(not vag._fork.FORK_OK, reason="forks on Linux only")
 @pytest.mark.parametrize("kind", ["crepitus", "no_crepitus", "no_goniometer"])
 def test_figures_drawn_side_by_side_are_the_same_bytes(outputs_factory, kind):
     out = outputs_factory(kind=kind)

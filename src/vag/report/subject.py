@@ -118,7 +118,7 @@ def write_subject_report(out_dir: str | Path, *, config: Config | None = None,
         configuration), e.g. ``["model.damping_ratio=0.34"]``.
     workers : int
         More than 1: the figures are drawn at the same time in forked copies of this
-        process (`vag._fork`; where ``os.fork`` exists), the same bytes as with 1,
+        process (`vag._fork`; on Linux), the same bytes as with 1,
         in about the time of the longest figure instead of the sum. The CLI passes the
         number of CPUs; `vag batch`, whose sessions run in parallel already, passes 1.
 
