@@ -1,17 +1,18 @@
-"""Drawing a report's figures side by side, each in a forked copy of the process.
+"""Work side by side in forked copies of the process: a report's figures, and a standby
+that gets the report ready while the pipeline runs.
 
 Drawing is single-threaded and holds the interpreter lock (matplotlib's text layout and
 artists are Python), so a thread gains nothing; a forked child starts with every module
-and every array of its parent already there (copy-on-write), draws one figure and sends
-back its PNG bytes through a pipe. On a two-core machine the three figures of a subject
-report take about the time of the longest instead of the sum (`vag process` with its
-report, benchmarks/README.md, issue 16). The CPU time is the same or a little more.
+and every array of its parent already there (copy-on-write), does its share and sends
+back the result (PNG bytes) through a pipe. On a two-core machine the subject report's
+four tasks (three figures and the audio players) take about half their sum; the CPU time
+is a little more (the children's page faults), see docs/reports.md.
 
-The results are the same bytes as drawing in turn: a child runs the same code on the same
-state. Whatever goes wrong in a child (an exception, a signal, a result that does not
-arrive whole) is not reported from there: the parent runs that task itself, in turn, so an
-error surfaces exactly as without children (same exception, same message), and a child
-that could not work costs only time.
+The results are the same bytes as in turn: a child runs the same code on the same state.
+Whatever goes wrong in a child (an exception, a signal, a result that does not arrive
+whole) is not reported from there: the parent runs the work itself, in turn, so an error
+surfaces exactly as without children (same exception, same message), and a child that
+could not work costs only time.
 
 Only on Linux (`FORK_OK`) and with more than one CPU: macOS has ``os.fork`` too, but its
 system libraries (Accelerate, which numpy's BLAS may be, and the Objective-C runtime) are
@@ -57,8 +58,8 @@ def run_tasks(tasks: Sequence[Callable[[], T]], *, workers: int = 1) -> list[T]:
         Each takes no argument and returns a picklable result.
     workers : int
         1: in turn, here. More: this process and ``workers - 1`` children (at most one
-        process per task). Dealing in turn balances tasks listed longest-next-to-shortest;
-        the caller orders them so.
+        process per task); the caller orders the tasks so that dealing them in turn
+        balances the processes' work.
 
     Returns
     -------
@@ -68,23 +69,33 @@ def run_tasks(tasks: Sequence[Callable[[], T]], *, workers: int = 1) -> list[T]:
     Raises
     ------
     Exception
-        What a task raises, from this process (a failed child's tasks are run again here).
+        What running the tasks in turn raises, from this process: when anything fails (a
+        task here or in a child, a child's death, a damaged result), the children are
+        stopped and all the tasks run again here, in turn. The tasks must be free of side
+        effects that running twice would repeat.
     """
     n = min(workers, len(tasks))
     if n <= 1 or not FORK_OK:
-        return [task() for task in tasks]
+        return _run_all(tasks)
     groups = [list(tasks[i::n]) for i in range(n)]
     children: list[tuple[int, int] | None] = []
+    results: list[list[T]] | None = None
     try:
         for group in groups[1:]:
             children.append(_start(functools.partial(_run_all, group)))
-        results = [_run_all(groups[0])]
-        for group, child in zip(groups[1:], children, strict=True):
+        with contextlib.suppress(Exception):  # raised again below, in turn
+            results = [_run_all(groups[0])]
+        for child in children:
             ok, values = _collect(child)
-            results.append(values if ok else _run_all(group))  # type: ignore[arg-type]
+            if results is None or not ok:
+                results = None
+                break
+            results.append(values)  # type: ignore[arg-type]
     finally:
         for child in children:
             _stop(child)
+    if results is None:  # something failed: all of it in turn, as without children
+        return _run_all(tasks)
     ordered: list[T] = [None] * len(tasks)  # type: ignore[list-item]
     for i, values in enumerate(results):
         ordered[i::n] = values

@@ -138,3 +138,15 @@ def test_where_children_are_not_forked_everything_runs_here(monkeypatch):
     with Standby(_prepare) as standby:
         assert standby.run(_where, "z") == ("z", PARENT, [])
     assert PREPARED == []
+
+
+def test_any_failure_runs_everything_again_in_turn_with_its_first_error():
+    """In turn task 1 fails first; dealt to two processes, task 2 fails first (here)."""
+    def second() -> None:
+        raise KeyError("second")
+
+    def first() -> None:
+        raise OSError("first")
+
+    with pytest.raises(OSError, match="first"):
+        run_tasks([_pid, first, second], workers=2)

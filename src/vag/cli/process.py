@@ -82,11 +82,11 @@ def process(
 def _report_writer(stack: contextlib.ExitStack) -> Callable[..., Path]:
     """The report writer for `write_outputs`' ``also``, drawn on the other CPUs.
 
-    With more than one CPU (on Linux: `vag._fork.FORK_OK`), a standby copy of this process is made now,
-    before matplotlib is imported: it imports the report while this one runs the
-    pipeline, then draws the report from the written files, its figures side by side
-    (`vag._fork`). The report is the same bytes; only the waiting is shorter. Otherwise
-    (or if the standby fails) it is drawn here.
+    With more than one CPU (on Linux: `vag._fork.FORK_OK`), a standby copy of this
+    process is made now, before matplotlib is imported: it imports the report while this
+    one runs the pipeline, then draws the report from the written files, its figures side
+    by side (`vag._fork`). The report is the same bytes; only the waiting is shorter.
+    Otherwise (or if the standby fails) it is drawn here.
     """
     from vag._fork import Standby, available_cpus
 

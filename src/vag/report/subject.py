@@ -182,11 +182,12 @@ def _write_subject_report(out_dir: str | Path, *, config: Config | None,
     outputs, changes = with_model(outputs, config, lines)
     notes += _config_notes(differ, changes)
     drawings = _figures(outputs, config, lines, notes)
-    heard: list[str] = []  # the players' notes, after the figures' as before
 
     def players() -> tuple[list[dict[str, Any]], list[str]]:
+        heard: list[str] = []  # the players' notes, after the figures' as before
         return audio.players(outputs, config, heard), heard
-    # The players (they read the session file) here, the figures in children if allowed.
+    # The players (they read the session file) stay here: dealt in turn to two processes,
+    # this one makes them and Figure 2, a child Figures 1 and 3 (docs/reports.md).
     (listen, heard), *figures = run_tasks([players, *drawings], workers=workers)
     notes += heard
     page = render("subject.html", **_context(outputs, config, lines, figures, notes,
