@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import logging
 import sys
@@ -93,5 +94,36 @@ def _modules_for(args: list[str]) -> tuple[str, ...]:
 def main() -> None:
     """Console entry point."""
     modules = _modules_for(sys.argv[1:])
-    (_full_application() if modules == COMMAND_MODULES else _application(modules))(
-        prog_name="vag")
+    application = _full_application() if modules == COMMAND_MODULES else _application(modules)
+    try:
+        application(prog_name="vag")
+    except SystemExit as end:
+        _exit(end.code)
+    _exit(0)
+
+
+def _exit(code: object) -> None:
+    """End the process with `code` without the interpreter's teardown.
+
+    Once a command is done, tearing down the interpreter (freeing every module, array and
+    object one by one, ~0.07-0.1 s of CPU after `vag process` with scipy, h5py and
+    matplotlib loaded) does nothing for the user. As in Instagram's services
+    (`atexit.register(os._exit, 0)`), the process ends at once, after what an exit must
+    still do: the `atexit` functions (logging's flush, multiprocessing's children,
+    `weakref.finalize` callbacks) and flushing stdout and stderr. vag's outputs are
+    closed and renamed before a command returns, so nothing waits for a finalizer. With
+    threads still running, or an exit code that is not a number (a message), the usual
+    `sys.exit`.
+    """
+    import atexit
+    import os
+    import threading
+
+    code = 0 if code is None else code
+    if not isinstance(code, int) or threading.active_count() > 1:
+        sys.exit(code)
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError):  # a closed pipe (`vag ... | head`)
+            stream.flush()
+    os._exit(code)
