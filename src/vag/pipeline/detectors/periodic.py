@@ -465,6 +465,47 @@ def _whole_periods(gap: float, p0: float, p1: float, rules: PeriodRules) -> int:
     return k if 1 <= k <= rules.max_missed + 1 and abs(ratio - k) <= slack else 0
 
 
+def _fitted_period(t: list[float], times: np.ndarray, weak: np.ndarray, rules: PeriodRules,
+                   ) -> float:
+    """The period of the found slips at times `t` (sorted) of one end of a train, s (NaN
+    where their gaps show none).
+
+    Where slips are missed the gaps are 1, 2, 3 .. periods, so their median is no period
+    (three of five gaps of two periods: two periods). The period P that explains most of
+    them (`harmonic_period`) numbers the slips (n = the running sum of round(gap / P)),
+    and the period is the least-squares slope of time over that number: one phase for the
+    whole end, not re-phased at each slip (at 2 kHz, 5 mm/s, a slip's onset jitters by
+    up to 0.2 periods). Where every other slip is missed, P is twice the period (the gaps
+    are even multiples of it): when half-way slots of that grid hold gated candidates
+    (`weak`) as often as a burst's missed slots must (``min_found_fraction``), the period
+    is P / 2, as a pitch tracker checks an octave below.
+    """
+    ts = np.asarray(t, dtype=float)
+    gaps = np.diff(ts)
+    p = harmonic_period(gaps, tolerance=rules.period_tolerance,
+                        max_multiple=rules.max_missed + 1,
+                        min_fraction=rules.min_periodic_fraction,
+                        min_period_s=rules.min_period_s)
+    for _ in range(2):  # the period, then at most one octave below
+        if not np.isfinite(p):
+            return float("nan")
+        n = np.concatenate(([0.0], np.cumsum(np.maximum(np.rint(gaps / p), 1.0))))
+        if n[-1] < 2:
+            return p
+        slope, phase = np.polyfit(n, ts, 1)
+        half = phase + (np.arange(n[-1]) + 0.5) * slope  # the slots half-way
+        wt = times[weak]
+        if slope / 2 < rules.min_period_s or wt.size == 0:
+            return float(slope)
+        w = min(rules.slot_tolerance_s, rules.period_tolerance * slope / 2)
+        j = np.searchsorted(wt, half - w)
+        hit = (j < wt.size) & (wt[np.minimum(j, wt.size - 1)] <= half + w)
+        if np.mean(hit) < rules.min_found_fraction:
+            return float(slope)
+        p = slope / 2
+    return float(p)
+
+
 def _join(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.ndarray,
           weak: np.ndarray, scores: np.ndarray, rules: PeriodRules,
           ) -> tuple[list[list[tuple[float, int]]], list[str]]:
@@ -476,8 +517,10 @@ def _join(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.n
     for members, kind in zip(bursts[1:], counted[1:], strict=True):
         members = sorted(members)
         prev = out[-1]
-        p0 = float(np.median(np.diff([m[0] for m in prev[-WINDOW_GAPS:]])))
-        p1 = float(np.median(np.diff([m[0] for m in members[:WINDOW_GAPS]])))
+        p0 = _fitted_period([m[0] for m in prev[-WINDOW_GAPS - 1:] if m[1] >= 0], times, weak,
+                            rules)
+        p1 = _fitted_period([m[0] for m in members[:WINDOW_GAPS + 1] if m[1] >= 0], times,
+                            weak, rules)
         k = _whole_periods(members[0][0] - prev[-1][0], p0, p1, rules)
         if k:
             bridge = _fill(prev[-1][0], members[0][0], k, times, weak, scores, rules)
