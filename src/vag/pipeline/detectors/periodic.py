@@ -332,9 +332,9 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
         if (head or tail) and counted[n] == "events":
             counted[n] = "period"
         bursts[n] = head[::-1] + members + tail
-    bursts, counted = _merge(*_tidy(bursts, counted, scores, rules, split=True))
+    bursts, counted = _merge(*_tidy(bursts, counted, times, weak, scores, rules, split=True))
     bursts, counted = _join(bursts, counted, times, weak, scores, rules)
-    bursts, counted = _tidy(bursts, counted, scores, rules, split=False)
+    bursts, counted = _tidy(bursts, counted, times, weak, scores, rules, split=False)
     # start transients (the period shrinking as the knee speeds up): their slips around
     busy = busy_times(bursts, times[strong])  # where no start transient can begin
     chirps = chirp_slips_outside(chirp_trains(
@@ -344,8 +344,9 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
     return _assemble(times, strong, bursts + chirps, counted + ["period"] * len(chirps))
 
 
-def _tidy(bursts: list[list[tuple[float, int]]], counted: list[str], scores: np.ndarray,
-          rules: PeriodRules, *, split: bool) -> tuple[list[list[tuple[float, int]]], list[str]]:
+def _tidy(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.ndarray,
+          weak: np.ndarray, scores: np.ndarray, rules: PeriodRules, *, split: bool,
+          ) -> tuple[list[list[tuple[float, int]]], list[str]]:
     """Each burst without its off-grid slips (`_on_grid`), cut where it loses its period
     (`_split_off_period`, with `split`; not a regular run of events, a train as it stands),
     its ends trimmed (`_trim`); pieces of fewer than ``min_burst_events`` dropped."""
@@ -354,12 +355,51 @@ def _tidy(bursts: list[list[tuple[float, int]]], counted: list[str], scores: np.
     for members, kind in zip(bursts, counted, strict=True):
         members = _on_grid(members, rules)
         pieces = _split_off_period(members, rules) if split and kind != "events" else [members]
+        pieces = [q for piece in pieces for q in _refit_inferred(piece, times, weak, scores, rules)]
         for piece in pieces:
             piece = _trim(piece, scores, rules)
             if len(piece) >= rules.min_events:
                 out.append(piece)
                 kinds.append(kind)
     return out, kinds
+
+
+def _refit_inferred(members: list[tuple[float, int]], times: np.ndarray, weak: np.ndarray,
+                    scores: np.ndarray, rules: PeriodRules) -> list[list[tuple[float, int]]]:
+    """`members` (sorted) with each run of inferred slips checked against one phase fitted
+    over the found slips around it (`_fitted_period` of up to `WINDOW_GAPS` found slips on
+    either side): the run's found ends must be a whole number k of that period apart
+    (within `OFF_GRID`), and the run then holds k - 1 slips (re-filled where it held
+    another number: a local period of half the train's had put a slip half-way in each
+    gap); where they are no whole number apart the burst is cut there (the slips were
+    inferred on a period the found ones do not share)."""
+    c = np.fromiter((m[1] for m in members), dtype=np.int64, count=len(members))
+    f = np.flatnonzero(c >= 0)
+    runs = np.flatnonzero(np.diff(f) > 1)  # found slips f[q], f[q + 1] with inferred between
+    if runs.size == 0:
+        return [members]
+    tf = np.array([members[i][0] for i in f])
+    pieces: list[list[tuple[float, int]]] = []
+    piece = list(members[:f[0]])
+    start = 0
+    for q in runs.tolist():
+        p = _fitted_period(tf[max(0, q - WINDOW_GAPS):q + WINDOW_GAPS + 2].tolist(), times,
+                           weak, rules)
+        r = (tf[q + 1] - tf[q]) / p if np.isfinite(p) else np.nan
+        k = int(np.rint(r)) if np.isfinite(r) else 0
+        piece += members[f[start]:f[q] + 1]
+        if 1 <= k <= rules.max_missed + 1 and abs(r - k) <= OFF_GRID:
+            if k != f[q + 1] - f[q]:
+                piece += _fill(tf[q], tf[q + 1], k, times, weak, scores, rules)
+            else:
+                piece += members[f[q] + 1:f[q + 1]]
+        else:
+            pieces.append(piece)
+            piece = []
+        start = q + 1
+    piece += members[f[start]:]
+    pieces.append(piece)
+    return pieces
 
 
 def _split_off_period(members: list[tuple[float, int]], rules: PeriodRules,
