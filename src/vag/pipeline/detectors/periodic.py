@@ -64,6 +64,10 @@ EDGE_SCORE_FRACTION = 0.5
 #: (in periods) from a whole number is off the train's grid (a click or background peak
 #: within the train), and is not one of its slips.
 OFF_GRID = 0.25
+#: The half-way slots of a train's grid are quiet when at most this share of them hold a
+#: gated candidate (the background fills ~5 % of slots on the real recordings; a train
+#: seen at twice its period fills 25-40 % of them at 0-3 dB).
+QUIET_HALF_SLOTS = 0.1
 
 
 @dataclass(frozen=True)
@@ -352,10 +356,12 @@ def _tidy(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.n
     its ends trimmed (`_trim`); pieces of fewer than ``min_burst_events`` dropped."""
     out: list[list[tuple[float, int]]] = []
     kinds: list[str] = []
+    weak_s = times[weak]
     for members, kind in zip(bursts, counted, strict=True):
         members = _on_grid(members, rules)
         pieces = _split_off_period(members, rules) if split and kind != "events" else [members]
-        pieces = [q for piece in pieces for q in _refit_inferred(piece, times, weak, scores, rules)]
+        pieces = [q for piece in pieces
+                  for q in _refit_inferred(piece, times, weak, weak_s, scores, rules)]
         for piece in pieces:
             piece = _trim(piece, scores, rules)
             if len(piece) >= rules.min_events:
@@ -365,9 +371,10 @@ def _tidy(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.n
 
 
 def _refit_inferred(members: list[tuple[float, int]], times: np.ndarray, weak: np.ndarray,
-                    scores: np.ndarray, rules: PeriodRules) -> list[list[tuple[float, int]]]:
+                    weak_s: np.ndarray, scores: np.ndarray, rules: PeriodRules,
+                    ) -> list[list[tuple[float, int]]]:
     """`members` (sorted) with each run of inferred slips checked against one phase fitted
-    over the found slips around it (`_fitted_period` of up to `WINDOW_GAPS` found slips on
+    over the found slips around it (`_fitted_grid` of up to `WINDOW_GAPS` found slips on
     either side): the run's found ends must be a whole number k of that period apart
     (within `OFF_GRID`), and the run then holds k - 1 slips (re-filled where it held
     another number: a local period of half the train's had put a slip half-way in each
@@ -383,8 +390,7 @@ def _refit_inferred(members: list[tuple[float, int]], times: np.ndarray, weak: n
     piece = list(members[:f[0]])
     start = 0
     for q in runs.tolist():
-        p = _fitted_period(tf[max(0, q - WINDOW_GAPS):q + WINDOW_GAPS + 2].tolist(), times,
-                           weak, rules)
+        p = _fitted_grid(tf[max(0, q - WINDOW_GAPS):q + WINDOW_GAPS + 2], weak_s, rules)[0]
         r = (tf[q + 1] - tf[q]) / p if np.isfinite(p) else np.nan
         k = int(np.rint(r)) if np.isfinite(r) else 0
         piece += members[f[start]:f[q] + 1]
@@ -505,20 +511,23 @@ def _whole_periods(gap: float, p0: float, p1: float, rules: PeriodRules) -> int:
     return k if 1 <= k <= rules.max_missed + 1 and abs(ratio - k) <= slack else 0
 
 
-def _fitted_period(t: list[float], times: np.ndarray, weak: np.ndarray, rules: PeriodRules,
-                   ) -> float:
-    """The period of the found slips at times `t` (sorted) of one end of a train, s (NaN
-    where their gaps show none).
+def _fitted_grid(t: np.ndarray, weak_s: np.ndarray, rules: PeriodRules,
+                 ) -> tuple[float, float, float, float]:
+    """(period, first, last, half) of the found slips at times `t` (sorted) of a stretch of
+    a train: the period and the grid's times at the first and the last of them, s, and the
+    share of the grid's half-way slots that hold a gated candidate (NaN where their gaps
+    show no period).
 
     Where slips are missed the gaps are 1, 2, 3 .. periods, so their median is no period
     (three of five gaps of two periods: two periods). The period P that explains most of
     them (`harmonic_period`) numbers the slips (n = the running sum of round(gap / P)),
-    and the period is the least-squares slope of time over that number: one phase for the
-    whole end, not re-phased at each slip (at 2 kHz, 5 mm/s, a slip's onset jitters by
-    up to 0.2 periods). Where every other slip is missed, P is twice the period (the gaps
-    are even multiples of it): when half-way slots of that grid hold gated candidates
-    (`weak`) as often as a burst's missed slots must (``min_found_fraction``), the period
-    is P / 2, as a pitch tracker checks an octave below.
+    and the period and phase are the least-squares line of time over that number: one
+    phase for the whole stretch, not re-phased at each slip (at 2 kHz, 5 mm/s, a slip's
+    onset jitters by up to 0.2 periods). Where every other slip is missed, P is twice the
+    period (the gaps are even multiples of it): when the half-way slots of that grid hold
+    gated candidates (times `weak_s`, sorted) as often as a burst's missed slots must
+    (``min_found_fraction``), the period is P / 2, as a pitch tracker checks an octave
+    below.
     """
     ts = np.asarray(t, dtype=float)
     gaps = np.diff(ts)
@@ -526,24 +535,25 @@ def _fitted_period(t: list[float], times: np.ndarray, weak: np.ndarray, rules: P
                         max_multiple=rules.max_missed + 1,
                         min_fraction=rules.min_periodic_fraction,
                         min_period_s=rules.min_period_s)
+    fit = (p, ts[0], ts[-1], np.nan) if ts.size else (p, np.nan, np.nan, np.nan)
     for _ in range(2):  # the period, then at most one octave below
         if not np.isfinite(p):
-            return float("nan")
+            return np.nan, np.nan, np.nan, np.nan
         n = np.concatenate(([0.0], np.cumsum(np.maximum(np.rint(gaps / p), 1.0))))
         if n[-1] < 2:
-            return p
+            return fit
         slope, phase = np.polyfit(n, ts, 1)
         half = phase + (np.arange(n[-1]) + 0.5) * slope  # the slots half-way
-        wt = times[weak]
-        if slope / 2 < rules.min_period_s or wt.size == 0:
-            return float(slope)
         w = min(rules.slot_tolerance_s, rules.period_tolerance * slope / 2)
-        j = np.searchsorted(wt, half - w)
-        hit = (j < wt.size) & (wt[np.minimum(j, wt.size - 1)] <= half + w)
-        if np.mean(hit) < rules.min_found_fraction:
-            return float(slope)
+        j = np.searchsorted(weak_s, half - w)
+        share = float(np.mean((j < weak_s.size)
+                              & (weak_s[np.minimum(j, weak_s.size - 1)] <= half + w))
+                      ) if weak_s.size else 0.0
+        fit = (float(slope), float(phase), float(phase + slope * n[-1]), share)
+        if share < rules.min_found_fraction or slope / 2 < rules.min_period_s:
+            return fit
         p = slope / 2
-    return float(p)
+    return float(p), fit[1], fit[2], np.nan
 
 
 def _join(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.ndarray,
@@ -553,23 +563,51 @@ def _join(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.n
     apart, the slips between them found or inferred (one train, cut where it was faint)."""
     if not bursts:
         return bursts, counted
+    weak_s = times[weak]
     out, kinds = [sorted(bursts[0])], [counted[0]]
     for members, kind in zip(bursts[1:], counted[1:], strict=True):
         members = sorted(members)
         prev = out[-1]
-        p0 = _fitted_period([m[0] for m in prev[-WINDOW_GAPS - 1:] if m[1] >= 0], times, weak,
-                            rules)
-        p1 = _fitted_period([m[0] for m in members[:WINDOW_GAPS + 1] if m[1] >= 0], times,
-                            weak, rules)
+        p0, _, end0, half0 = _fitted_grid([m[0] for m in prev[-WINDOW_GAPS - 1:] if m[1] >= 0],
+                                          weak_s, rules)
+        p1, start1, _, half1 = _fitted_grid(
+            [m[0] for m in members[:WINDOW_GAPS + 1] if m[1] >= 0], weak_s, rules)
         k = _whole_periods(members[0][0] - prev[-1][0], p0, p1, rules)
         if k:
             bridge = _fill(prev[-1][0], members[0][0], k, times, weak, scores, rules)
             out[-1] = prev + bridge + members
             kinds[-1] = max(kinds[-1], kind, key=_RANK.get)
+        elif len(prev) > 2 * WINDOW_GAPS + 1 and _off_phase(members, end0, p0, half0, rules):
+            continue  # a fragment off the phase of the train before it
+        elif len(members) > 2 * WINDOW_GAPS + 1 and _off_phase(prev, start1, p1, half1, rules,
+                                                                after=False):
+            out[-1], kinds[-1] = members, kind  # ... of the train after it
         else:
             out.append(members)
             kinds.append(kind)
     return out, kinds
+
+
+def _off_phase(fragment: list[tuple[float, int]], end: float, period: float, half: float,
+               rules: PeriodRules, *, after: bool = True) -> bool:
+    """Is `fragment` (sorted) a short piece (at most `WINDOW_GAPS` slips) of a train's
+    period that lies within two periods `after` (or before) the end of a longer train of
+    that `period` (its grid's time there, `end`: fitted over its end, so that an end slip
+    off its phase does not set it), off its phase (no whole number of periods from it, by
+    more than `OFF_GRID`)? A train's phase does not jump while it slides, so
+    such a piece is background or weak peaks the period picked up between two trains
+    (abvag19 at 5 mm/s, 6 dB: three slips half a period off, between trains of 229 and
+    51 slips). Only where the train's half-way slots are quiet (`half`, the share of them
+    holding a gated candidate, at most `QUIET_HALF_SLOTS`): a train seen at twice its
+    period has its other slips there, and a piece of those is no background."""
+    if len(fragment) > WINDOW_GAPS or not period > 0 or not half <= QUIET_HALF_SLOTS:
+        return False
+    gap = (fragment[0][0] - end) if after else (end - fragment[-1][0])
+    ratio = gap / period
+    if not 0 < ratio < 2 or abs(ratio - np.rint(ratio)) <= OFF_GRID:
+        return False
+    own = np.diff([m[0] for m in fragment]) / period
+    return bool(np.all(np.abs(own - np.rint(own)) <= OFF_GRID) and np.all(np.rint(own) >= 1))
 
 
 def _bursts_of_run(idx: np.ndarray, times: np.ndarray, weak: np.ndarray, scores: np.ndarray,
