@@ -36,9 +36,11 @@ And, on the untouched recordings, events and burst events per minute.
 Usage::
 
     python benchmarks/eval_real_background.py [--files N] [--zip PATH] [--set KEY=VALUE]
-        [--out runs.csv]
+        [--seed S] [--out runs.csv]
 
-``--files N`` takes N recordings, half from each group (default: all 89).
+``--files N`` takes N recordings, half from each group (default: all 89). ``--seed S``
+draws other injections (burst starts; S = 0, the default, gives the documented runs), to
+check a change on runs it was not studied on.
 """
 
 from __future__ import annotations
@@ -253,6 +255,8 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--zip", type=Path, default=ZIP)
     parser.add_argument("--set", action="append", default=[], dest="overrides")
     parser.add_argument("--out", type=Path, default=None, help="write the runs as CSV")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="other injections (0: the documented runs)")
     args = parser.parse_args(argv)
     config = load_config(None, args.overrides)
     params = detection_params(config.detect)
@@ -260,7 +264,8 @@ def main(argv: list[str]) -> int:
     recordings = read_openvag(args.zip, args.files)
     untouched, rows = [], []
     for k, (name, x) in enumerate(recordings):
-        u, r = run_file(name, x, params, model, config.count.crepitus_min_cycles, seed=k)
+        u, r = run_file(name, x, params, model, config.count.crepitus_min_cycles,
+                        seed=k + 1000 * args.seed)
         untouched.append(u)
         rows += r
     report(rows, untouched)
