@@ -234,3 +234,73 @@ def test_background_events_before_a_strong_train_do_not_join_it(name, velocity_m
     assert not span.any(), ev.times_s[span]
     found = ev.times_s[ev.in_burst & ~ev.inferred]
     assert near(truth, found).mean() >= 0.98
+
+
+def _injected_run(name: str, velocity_mm_s: float, start_s: float, snr_db: float):
+    """One run of benchmarks/eval_real_background.py: (false burst events beyond the
+    untouched recording, the run's events, the true break-aways)."""
+    if not OPENVAG_ZIP.exists():
+        pytest.skip("the openvag dataset is not available")
+    with zipfile.ZipFile(OPENVAG_ZIP) as z:
+        x = np.loadtxt(z.open(f"VAG_Signals89/{name}"))
+    rate = 2000.0
+    burst = model_burst(PARAMS, velocity_mm_s=velocity_mm_s, duration_s=2.0,
+                        sampling_rate=rate)
+    inj = inject_burst(x, rate, burst, start_s=start_s, snr_db=snr_db, band_hz=(100.0, 900.0))
+    base = detect_slips(x, rate)
+    ev = detect_slips(inj.mic, rate)
+    truth = inj.breakaway_s
+    false = ev.in_burst & ~near(ev.times_s, truth) & ~near(ev.times_s, base.times_s)
+    return false, ev, truth
+
+
+# Runs of benchmarks/eval_real_background.py whose trains were taken off their phase
+# (issue 13; the false events before, in brackets):
+# - joins on the median of an end's gaps, a multiple of the period where slips are missed
+#   (`periodic._fitted_grid`): novag14 (3 inferred 2-3.3 ms off), abvag15 (2);
+# - half the period, an inferred slip half-way in one-period gaps (`_refit_inferred`):
+#   abvag4 (6);
+# - a piece half a period off between two trains (`_off_phase`): abvag19 (2).
+# The last number: the share of true slips with a counted event (found or inferred) within
+# 2 ms before those rules (0.519, 0.185, 1.000 and 0.986 with them).
+OFF_PHASE = [("novag14", 5.0, 1.2650944698876845, 0.0, 3, 0.488),
+             ("abvag15", 5.0, 0.7306712804260647, 0.0, 2, 0.174),
+             ("abvag4", 1.5, 0.4842792549309832, 0.0, 6, 1.000),
+             ("abvag19", 5.0, 0.5089949723148284, 6.0, 2, 0.976)]
+
+
+@pytest.mark.parametrize(("name", "velocity_mm_s", "start_s", "snr_db", "before", "recall"),
+                         OFF_PHASE)
+def test_slips_are_not_inferred_off_the_trains_phase(name, velocity_mm_s, start_s, snr_db,
+                                                     before, recall):
+    false, ev, truth = _injected_run(name, velocity_mm_s, start_s, snr_db)
+    assert int(false.sum()) <= 1, (before, ev.times_s[false])
+    assert int(np.sum(false & ev.inferred)) == 0, ev.times_s[false & ev.inferred]
+    # and the train is counted no worse than before
+    assert near(truth, np.sort(ev.times_s[ev.in_burst])).mean() >= recall - 0.001
+
+
+def test_fitted_grid_numbers_the_slips_and_checks_an_octave_below():
+    from vag.pipeline.detectors.periodic import PeriodRules, _fitted_grid
+
+    rules = PeriodRules(gate=4.0, edge_gate=4.0, max_gap_s=0.25, min_events=3,
+                        max_irregularity=0.5, period_tolerance=0.1, slot_tolerance_s=0.0015,
+                        max_missed=7, max_edge_missed=0, min_periodic_fraction=0.5,
+                        min_found_fraction=0.5, min_period_s=0.004, periodicity_gate=5.5,
+                        periodicity_window_s=0.25, periodicity_min_events=12,
+                        periodicity_min_fraction=0.6)
+    rng = np.random.default_rng(2)
+    period = 0.00692
+    n = np.array([0, 1, 4, 5, 7, 8, 13, 14, 15, 26])  # missed slips: gaps of 1-11 periods
+    t = 1.0 + n * period + rng.uniform(-0.0008, 0.0008, n.size)  # 2 kHz onset jitter
+    p, first, last, half = _fitted_grid(t, np.array([]), rules)
+    # the median gap is 1.2 periods here; the fit is within 2 %
+    assert p == pytest.approx(period, rel=0.02)
+    assert last - first == pytest.approx(26 * p, rel=1e-9)
+    assert half == 0.0
+    # every other slip missed, the gaps even multiples: 2 P, unless the half-way slots hold
+    # gated candidates, then P
+    t2 = 1.0 + np.arange(0, 20, 2) * 0.009
+    assert _fitted_grid(t2, np.array([]), rules)[0] == pytest.approx(0.018)
+    odd = 1.0 + np.arange(1, 19, 2) * 0.009
+    assert _fitted_grid(t2, odd, rules)[0] == pytest.approx(0.009)
