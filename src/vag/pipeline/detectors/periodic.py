@@ -386,11 +386,21 @@ def _refit_inferred(members: list[tuple[float, int]], times: np.ndarray, weak: n
     if runs.size == 0:
         return [members]
     tf = np.array([members[i][0] for i in f])
+    # the harmonic periods of every run's window of found gaps at once (as `local_periods`)
+    pad = np.full(WINDOW_GAPS, np.nan)
+    windows = np.lib.stride_tricks.sliding_window_view(
+        np.concatenate((pad, np.diff(tf), pad)), 2 * WINDOW_GAPS + 1)[runs]
+    size = np.minimum(runs, WINDOW_GAPS) + np.minimum(f.size - 2 - runs, WINDOW_GAPS) + 1
+    guess = _harmonic_periods(windows, size, tolerance=rules.period_tolerance,
+                              max_multiple=rules.max_missed + 1,
+                              min_fraction=rules.min_periodic_fraction,
+                              min_period_s=rules.min_period_s)
     pieces: list[list[tuple[float, int]]] = []
     piece = list(members[:f[0]])
     start = 0
-    for q in runs.tolist():
-        p = _fitted_grid(tf[max(0, q - WINDOW_GAPS):q + WINDOW_GAPS + 2], weak_s, rules)[0]
+    for q, p0 in zip(runs.tolist(), guess.tolist(), strict=True):
+        p = _fitted_grid(tf[max(0, q - WINDOW_GAPS):q + WINDOW_GAPS + 2], weak_s, rules,
+                         period=p0)[0]
         r = (tf[q + 1] - tf[q]) / p if np.isfinite(p) else np.nan
         k = int(np.rint(r)) if np.isfinite(r) else 0
         piece += members[f[start]:f[q] + 1]
@@ -511,8 +521,8 @@ def _whole_periods(gap: float, p0: float, p1: float, rules: PeriodRules) -> int:
     return k if 1 <= k <= rules.max_missed + 1 and abs(ratio - k) <= slack else 0
 
 
-def _fitted_grid(t: np.ndarray, weak_s: np.ndarray, rules: PeriodRules,
-                 ) -> tuple[float, float, float, float]:
+def _fitted_grid(t: np.ndarray, weak_s: np.ndarray, rules: PeriodRules, *,
+                 period: float | None = None) -> tuple[float, float, float, float]:
     """(period, first, last, half) of the found slips at times `t` (sorted) of a stretch of
     a train: the period and the grid's times at the first and the last of them, s, and the
     share of the grid's half-way slots that hold a gated candidate (NaN where their gaps
@@ -527,14 +537,13 @@ def _fitted_grid(t: np.ndarray, weak_s: np.ndarray, rules: PeriodRules,
     period (the gaps are even multiples of it): when the half-way slots of that grid hold
     gated candidates (times `weak_s`, sorted) as often as a burst's missed slots must
     (``min_found_fraction``), the period is P / 2, as a pitch tracker checks an octave
-    below.
+    below. `period`: that P where already known (`harmonic_period` of these gaps).
     """
     ts = np.asarray(t, dtype=float)
     gaps = np.diff(ts)
-    p = harmonic_period(gaps, tolerance=rules.period_tolerance,
-                        max_multiple=rules.max_missed + 1,
-                        min_fraction=rules.min_periodic_fraction,
-                        min_period_s=rules.min_period_s)
+    p = period if period is not None else harmonic_period(
+        gaps, tolerance=rules.period_tolerance, max_multiple=rules.max_missed + 1,
+        min_fraction=rules.min_periodic_fraction, min_period_s=rules.min_period_s)
     fit = (p, ts[0], ts[-1], np.nan) if ts.size else (p, np.nan, np.nan, np.nan)
     for _ in range(2):  # the period, then at most one octave below
         if not np.isfinite(p):
@@ -542,7 +551,9 @@ def _fitted_grid(t: np.ndarray, weak_s: np.ndarray, rules: PeriodRules,
         n = np.concatenate(([0.0], np.cumsum(np.maximum(np.rint(gaps / p), 1.0))))
         if n[-1] < 2:
             return fit
-        slope, phase = np.polyfit(n, ts, 1)
+        dn = n - n.mean()  # the least-squares line of time over n
+        slope = float(dn @ (ts - ts.mean()) / (dn @ dn))
+        phase = float(ts.mean() - slope * n.mean())
         half = phase + (np.arange(n[-1]) + 0.5) * slope  # the slots half-way
         w = min(rules.slot_tolerance_s, rules.period_tolerance * slope / 2)
         j = np.searchsorted(weak_s, half - w)
