@@ -204,6 +204,23 @@ def test_model_slips_on_real_knees_at_3_db():
     assert max(false) <= 1, false
 
 
+def _injected_run(name: str, velocity_mm_s: float, start_s: float, snr_db: float):
+    """One run of benchmarks/eval_real_background.py: (false burst events beyond the
+    untouched recording, the run's events, the injection)."""
+    if not OPENVAG_ZIP.exists():
+        pytest.skip("the openvag dataset is not available")
+    with zipfile.ZipFile(OPENVAG_ZIP) as z:
+        x = np.loadtxt(z.open(f"VAG_Signals89/{name}"))
+    rate = 2000.0
+    burst = model_burst(PARAMS, velocity_mm_s=velocity_mm_s, duration_s=2.0,
+                        sampling_rate=rate)
+    inj = inject_burst(x, rate, burst, start_s=start_s, snr_db=snr_db, band_hz=(100.0, 900.0))
+    base = detect_slips(x, rate)
+    ev = detect_slips(inj.mic, rate)
+    false = ev.in_burst & ~near(ev.times_s, inj.breakaway_s) & ~near(ev.times_s, base.times_s)
+    return false, ev, inj
+
+
 # Runs of benchmarks/eval_real_background.py that gained two false events at 12 dB before
 # the weak ends of a burst were trimmed (`periodic._trim`): background events of the
 # recording (8-16 noise sds) chained to a strong injected train (30-100 sds) by gaps of
@@ -215,18 +232,8 @@ BACKGROUND_JOINS = [("abvag13", 2.5, 0.888026685736516),
 @pytest.mark.parametrize(("name", "velocity_mm_s", "start_s"), BACKGROUND_JOINS)
 def test_background_events_before_a_strong_train_do_not_join_it(name, velocity_mm_s,
                                                                   start_s):
-    if not OPENVAG_ZIP.exists():
-        pytest.skip("the openvag dataset is not available")
-    with zipfile.ZipFile(OPENVAG_ZIP) as z:
-        x = np.loadtxt(z.open(f"VAG_Signals89/{name}"))
-    rate = 2000.0
-    burst = model_burst(PARAMS, velocity_mm_s=velocity_mm_s, duration_s=2.0,
-                        sampling_rate=rate)
-    inj = inject_burst(x, rate, burst, start_s=start_s, snr_db=12.0, band_hz=(100.0, 900.0))
-    base = detect_slips(x, rate)
-    ev = detect_slips(inj.mic, rate)
+    false, ev, inj = _injected_run(name, velocity_mm_s, start_s, 12.0)
     truth = inj.breakaway_s
-    false = ev.in_burst & ~near(ev.times_s, truth) & ~near(ev.times_s, base.times_s)
     # 2 before (a gated background peak and an inferred slip, or two gated peaks)
     assert int(false.sum()) == 0, ev.times_s[false]
     # the recording's own events before the train are no cycles of it
@@ -234,24 +241,6 @@ def test_background_events_before_a_strong_train_do_not_join_it(name, velocity_m
     assert not span.any(), ev.times_s[span]
     found = ev.times_s[ev.in_burst & ~ev.inferred]
     assert near(truth, found).mean() >= 0.98
-
-
-def _injected_run(name: str, velocity_mm_s: float, start_s: float, snr_db: float):
-    """One run of benchmarks/eval_real_background.py: (false burst events beyond the
-    untouched recording, the run's events, the true break-aways)."""
-    if not OPENVAG_ZIP.exists():
-        pytest.skip("the openvag dataset is not available")
-    with zipfile.ZipFile(OPENVAG_ZIP) as z:
-        x = np.loadtxt(z.open(f"VAG_Signals89/{name}"))
-    rate = 2000.0
-    burst = model_burst(PARAMS, velocity_mm_s=velocity_mm_s, duration_s=2.0,
-                        sampling_rate=rate)
-    inj = inject_burst(x, rate, burst, start_s=start_s, snr_db=snr_db, band_hz=(100.0, 900.0))
-    base = detect_slips(x, rate)
-    ev = detect_slips(inj.mic, rate)
-    truth = inj.breakaway_s
-    false = ev.in_burst & ~near(ev.times_s, truth) & ~near(ev.times_s, base.times_s)
-    return false, ev, truth
 
 
 # Runs of benchmarks/eval_real_background.py whose trains were taken off their phase
@@ -273,7 +262,8 @@ OFF_PHASE = [("novag14", 5.0, 1.2650944698876845, 0.0, 3, 0.488),
                          OFF_PHASE)
 def test_slips_are_not_inferred_off_the_trains_phase(name, velocity_mm_s, start_s, snr_db,
                                                      before, recall):
-    false, ev, truth = _injected_run(name, velocity_mm_s, start_s, snr_db)
+    false, ev, inj = _injected_run(name, velocity_mm_s, start_s, snr_db)
+    truth = inj.breakaway_s
     assert int(false.sum()) <= 1, (before, ev.times_s[false])
     assert int(np.sum(false & ev.inferred)) == 0, ev.times_s[false & ev.inferred]
     # and the train is counted no worse than before
