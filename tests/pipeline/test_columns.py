@@ -1,10 +1,10 @@
 """ColumnTable: the pandas-free motions.csv / events.csv writer gives pandas' bytes."""
 
 import importlib.util
-import json
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -158,10 +158,12 @@ def test_the_pipeline_and_its_writer_import_no_pandas():
 
 #: Run in a fresh interpreter: `vag ARGS...`, then print the vag modules that made pandas
 #: or pyarrow load (the first frame of vag's code on the stack at their first import).
+#: Runs ``vag ARGS``; every vag module that imports pandas or pyarrow is appended to the
+#: file $WATCH_FILE at once, so the report's standby process and its children (forked,
+#: with this hook) are watched too, and nothing waits for the command's end.
 _WATCH_IMPORTS = """
-import json, sys
+import os, sys
 from vag.cli.main import main
-asked = set()
 class Watch:
     def find_spec(self, name, path=None, target=None):
         if name.split(".")[0] in ("pandas", "pyarrow"):
@@ -169,23 +171,23 @@ class Watch:
             while frame is not None and not frame.f_globals.get("__name__", "").startswith(
                     "vag."):
                 frame = frame.f_back
-            asked.add(frame.f_globals["__name__"] if frame is not None else "?")
+            with open(os.environ["WATCH_FILE"], "a") as log:
+                log.write((frame.f_globals["__name__"] if frame is not None else "?") + "\\n")
         return None
 sys.meta_path.insert(0, Watch())
 sys.argv = ["vag", *sys.argv[1:]]
-try:
-    main()
-except SystemExit as exc:
-    assert not exc.code, exc.code
-print(json.dumps(sorted(asked)))
+main()
 """
 
 
 def _pandas_importers(*args) -> list[str]:
-    out = subprocess.run([sys.executable, "-c", _WATCH_IMPORTS, *map(str, args)],
-                         capture_output=True, text=True, check=True,
-                         env={**os.environ, "MPLBACKEND": "Agg"})
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    with tempfile.TemporaryDirectory() as tmp:
+        log = Path(tmp) / "importers.txt"
+        log.touch()
+        subprocess.run([sys.executable, "-c", _WATCH_IMPORTS, *map(str, args)],
+                       capture_output=True, text=True, check=True,
+                       env={**os.environ, "MPLBACKEND": "Agg", "WATCH_FILE": str(log)})
+        return sorted(set(log.read_text().split()))
 
 
 def test_processing_a_session_with_its_report_loads_no_pandas(tmp_path):
