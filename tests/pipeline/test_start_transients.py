@@ -105,3 +105,27 @@ def test_seeds_skipped_by_the_quiet_rule_change_nothing(transients, monkeypatch,
     assert fast.times_s.size > 0
     for name in ("times_s", "burst_ids", "inferred", "sample_indices"):
         np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name), err_msg=name)
+
+
+def test_a_chirp_with_a_missed_slip_before_its_last_one():
+    """A weak transient as in ``eval_detect.py --case drift-patchy --first-seed 3000``
+    (seed 3004, third motion: 7 slips scoring 4.6-7.5, gaps 17.3 ... 7.1 ms, the sixth slip
+    below the gate): tracked from its second slip, the sixth inferred, the seventh found.
+    Before, the end rule (last gap at most 0.8 of the first) took the gap between the last
+    two *found* slips, 14.9 ms across the inferred one, and dropped the chirp (counted 0 of
+    7); now a chirp ends at its last found slip that follows a found one (the candidate
+    beyond a missed slot is as likely background) and the rule sees 8.4 of 11.9 ms."""
+    from vag.pipeline.detectors._chirp import chirp_trains
+
+    rng = np.random.default_rng(5)
+    background = np.sort(rng.uniform(0.0, 1.4, 140))  # 100 / s, below the chirp gate
+    slips = 1.2 + np.cumsum([0.0, 0.0119, 0.0098, 0.0084, 0.0077, 0.0072])
+    slip_scores = np.array([5.8, 7.1, 6.4, 5.8, 3.0, 7.5])  # the fifth one missed
+    times = np.concatenate((background, slips))
+    scores = np.concatenate((rng.uniform(1.0, 4.5, background.size), slip_scores))
+    order = np.argsort(times)
+    chirps = chirp_trains(times[order], scores[order], gate=4.0, min_period_s=0.004,
+                          slot_s=0.0015, slot_fraction=0.1)
+    assert chirps, "no chirp"
+    t = np.array([m[0] for m in chirps[0]])
+    np.testing.assert_allclose(t, slips[:4], atol=1e-9)  # ends at its fourth slip

@@ -12,7 +12,9 @@ from the trend of the gaps, not from their median, and a missed slip is one pred
 without a candidate (its slips are inferred there, as the period rules do). Tracking starts
 from three candidates scoring above `CHIRP_GATE` whose second gap is shorter than the
 first, runs forward while the predicted slots hold candidates and stops where the period
-no longer shrinks (the plateau is the period rules'). A chirp is kept when
+no longer shrinks (the plateau is the period rules'); it ends at a found slip that follows
+a found one (a candidate one slot beyond a missed slip is as likely background). A chirp
+is kept when
 
 - it has `MIN_FOUND` found slips, its last gap at most `MAX_END_RATIO` of its first, and
   their scores within `MAX_SCORE_SPREAD` of each other (a slip's amplitude does not depend
@@ -102,6 +104,7 @@ def _track(first: int, second: int, third: int, pt: np.ndarray, min_period_s: fl
     # the slots' widths after the first slip (the seed's two from its gaps), s
     widths = [2 * min(slot_s, slot_fraction * (pt[second] - pt[first])),
               2 * min(slot_s, slot_fraction * (pt[third] - pt[second]))]
+    kinds = [True, True]  # per slot in `widths`: found (True) or inferred
     misses = 0
     while True:
         nxt = _predict(np.array(t), np.array(n, dtype=float))
@@ -112,10 +115,12 @@ def _track(first: int, second: int, third: int, pt: np.ndarray, min_period_s: fl
             break
         tol = min(slot_s, slot_fraction * period)
         widths.append(2 * tol)
+        kinds.append(False)
         lo, hi = np.searchsorted(pt, [nxt - tol, nxt + tol])
         if hi > lo:
             j = int(lo + np.argmin(np.abs(pt[lo:hi] - nxt)))
             found.append(j)
+            kinds[-1] = True
             inferred += pending
             pending = []
             kept = len(widths)
@@ -132,8 +137,17 @@ def _track(first: int, second: int, third: int, pt: np.ndarray, min_period_s: fl
             pending.append(nxt)
             t.append(nxt)
             n.append(n[-1] + 1)
-    # the trailing inferred slots (`pending`) are not kept: a train ends where slips do
-    return found, inferred, float(np.sum(widths[:kept]))
+    # the trailing inferred slots (`pending`) are not kept: a train ends where slips do,
+    # and not in a found slip beyond a missed one (the candidate one slot further on is as
+    # likely background as the next slip: the period rules' `_trim`)
+    kinds = kinds[:kept]
+    while len(found) > 3 and not kinds[-2]:
+        found.pop()
+        kinds.pop()
+        while not kinds[-1]:
+            kinds.pop()
+            inferred.pop()
+    return found, inferred, float(np.sum(widths[:len(kinds)]))
 
 
 def _surprise(found: int, width_s: float, rate_hz: float) -> float:
