@@ -95,3 +95,43 @@ def test_no_false_trains_where_the_gain_drifts_up(old_knee_sliding):
     assert (np.abs(counts.n_cycles - n_trains) <= 3).all(), (counts.n_cycles, n_trains)
     assert not counts.crepitus.any()
     assert events.in_burst.sum() <= 3, events.times_s[events.in_burst]  # measured 0
+
+
+def _held_out_session(tmp_path, seed: int):
+    """Session `seed` of ``eval_detect.py --case drift-patchy --first-seed 3000`` (sessions
+    the chirp rules were not tuned on): its counts per motion and the slips of its trains."""
+    config = load_config().replace("simulate", gain_drift_fraction=0.6)
+    age = float(np.linspace(22.0, 80.0, 10)[seed - 3000])
+    path = simulate_session(
+        tmp_path / "s.h5", config=config, seed=seed,
+        subject=default_subject(config=config, seed=seed, age_years=age), n_motion_pairs=2,
+        mic_rate_hz=20e3, snr_db=6.0, friction_patches=FrictionPatches())
+    with read_session(path) as s:
+        truth = read_truth(s)
+        events = detect_stream(s.mic, chunk_s=30.0, overlap_s=1.0,
+                               **detection_params(config.detect))
+    counts = count_cycles(events, truth["motion_start_s"], truth["motion_end_s"],
+                          min_cycles=config.count.crepitus_min_cycles,
+                          start_skip_s=config.count.crepitus_skip_s)
+    slips = np.asarray(truth["slip_times_s"])
+    trains = slips[train_slips(slips, max_gap_s=config.detect.max_event_gap_ms * 1e-3,
+                               min_slips=config.detect.min_burst_events)]
+    n_trains = np.array([np.count_nonzero((trains >= a) & (trains <= b)) for a, b in
+                         zip(truth["motion_start_s"], truth["motion_end_s"], strict=True)])
+    return counts, n_trains, np.asarray(truth["motion_crepitus"], dtype=bool)
+
+
+@pytest.mark.parametrize("seed", [3002, 3005])
+def test_noise_level_where_few_frames_are_quiet(tmp_path, seed):
+    """Two sessions whose first or third motion stick-slips for 30-36 s, much of it in
+    friction patches whose slips score below the event threshold. Before, those stretches
+    counted as quiet and lifted the noise level (3002: a 2334-slip motion counted 1757),
+    or, with fewer quiet frames left than one noise window, the level fell back to the
+    recording's quietest 1 % of frames, its lowest-gain stretch, 2x too low where the gain
+    was up (3005: two sliding motions with 7 slips of trains counted 83 and 359, with
+    crepitus). Now the trains' frames are busy and the quiet frames give the level wherever
+    some window holds 1 / 10 of its frames quiet (`_engine.noise_levels`)."""
+    counts, n_trains, crepitus = _held_out_session(tmp_path, seed)
+    ok = np.abs(counts.n_cycles - n_trains) <= np.maximum(3, 0.05 * n_trains)
+    assert ok.all(), (counts.n_cycles, n_trains)
+    assert not (counts.crepitus & ~crepitus).any(), (counts.crepitus, crepitus)

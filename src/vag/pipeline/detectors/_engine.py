@@ -464,6 +464,18 @@ def _quiet_quantile(values: np.ndarray, quiet: np.ndarray, plan: DetectorPlan) -
     return (np.quantile(ratio, plan.noise_floor_quantile) if ratio.size else 1.0) * trend
 
 
+def _enough_quiet(quiet: np.ndarray, silent: np.ndarray, plan: DetectorPlan) -> bool:
+    """Whether the quiet frames can give the levels (`_quiet_quantile`): the recording
+    is at least a window long and some window holds 1 / `MIN_QUIET_PER_WINDOW` of it
+    quiet (the trend is interpolated between such windows)."""
+    window = _window_frames(plan)
+    if np.count_nonzero(~silent) < window:
+        return False
+    counts = np.cumsum(np.concatenate(([0], quiet.astype(np.int64))))
+    per_window = counts[min(window, quiet.size):] - counts[:max(quiet.size - window, 0) + 1]
+    return bool(per_window.max() >= max(1, window // MIN_QUIET_PER_WINDOW))
+
+
 def _busy_frames(c: Candidates, base: np.ndarray, sigma: np.ndarray,
                  plan: DetectorPlan) -> np.ndarray:
     """Frames within ``max_event_gap_ms`` of an event at these noise levels."""
@@ -479,7 +491,8 @@ def _busy_frames(c: Candidates, base: np.ndarray, sigma: np.ndarray,
     return np.cumsum(marks[:-1]) > 0
 
 
-def noise_levels(c: Candidates, plan: DetectorPlan) -> tuple[np.ndarray, np.ndarray]:
+def noise_levels(c: Candidates, plan: DetectorPlan, *, busy: np.ndarray | None = None,
+                 ) -> tuple[np.ndarray, np.ndarray]:
     """Noise baseline and robust standard deviation of `d`, per frame.
 
     Each comes from the per-frame medians and MADs (x 1.4826) of the *quiet* frames,
@@ -493,10 +506,14 @@ def noise_levels(c: Candidates, plan: DetectorPlan) -> tuple[np.ndarray, np.ndar
     lasts 80 s, all of it stick-slip). Before, a cap by the quietest 1 % of the whole
     recording handled such bursts but took the level of its lowest-gain stretch
     everywhere: under +-60 % drift 2x too low where the gain was high, and noise peaks
-    made trains there. Where fewer quiet frames than one window remain (a recording
-    shorter than the window, or stick-slip throughout), the running quantile is capped by
-    the `noise_floor_quantile` of all the
-    recording's frames instead, as before. Median and spread are
+    made trains there. `busy` (per frame, optional): more frames that are not quiet, those
+    of the trains found at these levels (`train_frames`: weak stick-slip that no event
+    marks would lift the level). Where the recording is shorter than the window, or no
+    window holds 1 / `MIN_QUIET_PER_WINDOW` of it quiet (stick-slip throughout;
+    `_enough_quiet`), the running quantile is capped by the `noise_floor_quantile` of all
+    the recording's frames instead, as before (before, also wherever fewer quiet frames
+    than one window remained: under drift that cap, the level of the lowest-gain stretch,
+    made hundreds of false slips where the gain was 2x higher). Median and spread are
     kept apart so that a stationary tone (mains hum), which lifts the baseline but hardly
     the spread, neither triggers events nor hides them. Frames of digital silence (90 % of
     samples repeating exactly: the Hilbert transform leaks a faint copy of the neighbouring
@@ -513,10 +530,12 @@ def noise_levels(c: Candidates, plan: DetectorPlan) -> tuple[np.ndarray, np.ndar
     previous = None
     for _ in range(NOISE_PASSES):
         quiet = ~silent & ~_busy_frames(c, base, sigma, plan)
+        if busy is not None:
+            quiet &= ~busy
         if previous is not None and np.array_equal(quiet, previous):
             break  # the same quiet frames give the same levels
         previous = quiet
-        if np.count_nonzero(quiet) < _window_frames(plan):
+        if not _enough_quiet(quiet, silent, plan):
             kept = ~silent
             if not kept.any():
                 return run_base, run_sigma
@@ -563,3 +582,28 @@ def candidate_scores(c: Candidates, plan: DetectorPlan, *,
         z = (c.values - base_frames[frame]) / sigma
     z[~np.isfinite(z) | c.frame_flat[frame]] = -np.inf
     return z
+
+
+def train_frames(times_s: np.ndarray, burst_ids: np.ndarray, c: Candidates,
+                 plan: DetectorPlan) -> np.ndarray:
+    """Per frame, whether it lies within ``max_event_gap_ms`` of a burst's span, from its
+    first to its last slip (`times_s` from the stream's first sample, s; `burst_ids` -1
+    for an isolated event): stick-slip, however weak its slips, and not the noise."""
+    n = c.frame_median.size
+    inb = burst_ids >= 0
+    if not inb.any():
+        return np.zeros(n, dtype=bool)
+    b, t = burst_ids[inb], times_s[inb]
+    lo_t = np.full(b.max() + 1, np.inf)
+    hi_t = np.full(b.max() + 1, -np.inf)
+    np.minimum.at(lo_t, b, t)
+    np.maximum.at(hi_t, b, t)
+    used = np.isfinite(lo_t)
+    reach = plan.max_event_gap_ms * 1e-3
+    per_s = plan.sampling_rate / plan.frame_len
+    lo = np.clip(np.floor((lo_t[used] - reach) * per_s).astype(np.int64), 0, n)
+    hi = np.clip(np.floor((hi_t[used] + reach) * per_s).astype(np.int64) + 1, 0, n)
+    marks = np.zeros(n + 1, dtype=np.int64)
+    np.add.at(marks, lo, 1)
+    np.add.at(marks, hi, -1)
+    return np.cumsum(marks[:-1]) > 0
