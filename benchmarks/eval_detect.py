@@ -25,7 +25,8 @@ most +-F (``simulate.gain_drift_fraction``, 0.1 by default); ``--patchy`` gives 
 patchy friction (`vag.simulate.friction.FrictionPatches` with its defaults). ``--case
 drift-patchy`` runs only the hard case of issue 13: 20 kHz, 6 dB SNR, gain drifting by
 +-60 % (or ``--drift``), patchy friction, N sessions (default 10, 2 motion pairs each)
-of subjects aged 22-80, and prints the share of motions counted within max(3, 5 %).
+of subjects aged 22-80, and prints the share of motions counted within max(3, 5 %) and
+each motion outside it (seed, start, slips of trains, count).
 """
 
 from __future__ import annotations
@@ -99,6 +100,9 @@ def evaluate(path: Path, config, method: str) -> dict:
         "crep_fn": int(np.sum(~counts.crepitus & true_crep)),
         "worst": [(int(t), int(n)) for t, n, o in zip(true_n, counts.n_cycles, ok,
                                                       strict=True) if not o],
+        # per motion outside the target against the slips of trains: (start s, truth, count)
+        "worst_trains": [(round(float(a), 2), int(t), int(n)) for a, t, n, o in zip(
+            starts, train_n, counts.n_cycles, ok_trains, strict=True) if not o],
         "clicks_in_bursts": int(np.sum(nearest_distance(
             np.asarray(truth.get("click_times_s", np.zeros(0)), float), found) <= 0.001)),
     }
@@ -137,7 +141,7 @@ def drift_patchy(config, method: str, n_sessions: int, patches: FrictionPatches 
             simulate_session(path, subject=subject, config=config, seed=seed,
                              n_motion_pairs=2, mic_rate_hz=20e3, snr_db=6.0,
                              friction_patches=patches)
-            rows.append(evaluate(path, config, method))
+            rows.append(evaluate(path, config, method) | {"seed": seed})
             path.unlink()
     return rows
 
@@ -166,6 +170,10 @@ def main(argv: list[str]) -> int:
         rows = drift_patchy(config, method, args.sessions, patches,
                             0.6 if args.drift is None else args.drift, args.first_seed)
         report(f"drift {args.drift or 0.6:g}, patchy, 6 dB, seeds {args.first_seed}+", rows)
+        for r in rows:  # each motion outside the target, to study one by one
+            for start, truth, count in r["worst_trains"]:
+                print(f"  seed {r['seed']}, motion from {start} s: slips of trains {truth}, "
+                      f"counted {count}")
         return 0
     ages = [25.0, 45.0, 65.0] if args.quick else [22.0, 35.0, 50.0, 65.0, 80.0]
     pairs = 2

@@ -466,10 +466,14 @@ def _quiet_quantile(values: np.ndarray, quiet: np.ndarray, plan: DetectorPlan) -
 
 def _enough_quiet(quiet: np.ndarray, silent: np.ndarray, plan: DetectorPlan) -> bool:
     """Whether the quiet frames can give the levels (`_quiet_quantile`): the recording
-    is at least a window long and some window holds 1 / `MIN_QUIET_PER_WINDOW` of it
-    quiet (the trend is interpolated between such windows)."""
+    is at least a window long, some window holds 1 / `MIN_QUIET_PER_WINDOW` of it quiet
+    (the trend is interpolated between such windows) and there are 1 /
+    `noise_floor_quantile` quiet frames at least (fewer, and that quantile of their ratios
+    to the trend is their lowest: 55 quiet frames of a recording that stick-slips
+    throughout put the level 11 % lower and added 136 false slips in its trains)."""
     window = _window_frames(plan)
-    if np.count_nonzero(~silent) < window:
+    if (np.count_nonzero(~silent) < window
+            or np.count_nonzero(quiet) < math.ceil(1.0 / plan.noise_floor_quantile)):
         return False
     counts = np.cumsum(np.concatenate(([0], quiet.astype(np.int64))))
     per_window = counts[min(window, quiet.size):] - counts[:max(quiet.size - window, 0) + 1]
@@ -530,8 +534,8 @@ def noise_levels(c: Candidates, plan: DetectorPlan, *, busy: np.ndarray | None =
     previous = None
     for _ in range(NOISE_PASSES):
         quiet = ~silent & ~_busy_frames(c, base, sigma, plan)
-        if busy is not None:
-            quiet &= ~busy
+        if busy is not None and _enough_quiet(quiet & ~busy, silent, plan):
+            quiet &= ~busy  # (where the trains leave too few quiet frames, the events rule)
         if previous is not None and np.array_equal(quiet, previous):
             break  # the same quiet frames give the same levels
         previous = quiet
