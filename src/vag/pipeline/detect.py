@@ -174,7 +174,7 @@ def _run(read: Callable[[int, int], np.ndarray], n_samples: int, plan: engine.De
     rate = plan.sampling_rate
     cand_times = starting_time_s + cand.onsets / rate
     span = (starting_time_s + plan.edge / rate, starting_time_s + (n_samples - plan.edge) / rate)
-    keep, sigma, tracked = _tracked(cand, plan, p, levels, cand_times, span)
+    sigma, tracked = _tracked(cand, plan, p, levels, cand_times, span)
     if levels is not None:
         # weak stick-slip that no event marks (slips in a friction patch) is no noise: the
         # levels again with the trains' frames busy, and the trains again where they change
@@ -183,7 +183,7 @@ def _run(read: Callable[[int, int], np.ndarray], n_samples: int, plan: engine.De
         if not all(np.array_equal(a, b, equal_nan=True) for a, b in zip(again, levels,
                                                                          strict=True)):
             levels = again
-            keep, sigma, tracked = _tracked(cand, plan, p, levels, cand_times, span)
+            sigma, tracked = _tracked(cand, plan, p, levels, cand_times, span)
     if exclude_s:  # no slip inferred inside a BAD span either (a period bridging it)
         tracked = drop_tracked_in_spans(tracked, exclude_s)
     c = tracked.candidate
@@ -208,12 +208,12 @@ def _run(read: Callable[[int, int], np.ndarray], n_samples: int, plan: engine.De
 
 def _tracked(cand: engine.Candidates, plan: engine.DetectorPlan, p: DetectSection,
              levels: tuple[np.ndarray, np.ndarray] | None, cand_times: np.ndarray,
-             span: tuple[float, float]) -> tuple[np.ndarray, np.ndarray, TrackedEvents]:
-    """Events, noise sd per candidate and period-aware bursts at these noise levels."""
+             span: tuple[float, float]) -> tuple[np.ndarray, TrackedEvents]:
+    """Noise sd per candidate and the period-aware bursts at these noise levels."""
     keep, sigma = engine.finalize(cand, plan, levels=levels)
     tracked = track_bursts(cand_times, engine.candidate_scores(cand, plan, levels=levels), keep,
                            _period_rules(p), span_s=span)
-    return keep, sigma, tracked
+    return sigma, tracked
 
 
 def _period_rules(p: DetectSection) -> PeriodRules:
