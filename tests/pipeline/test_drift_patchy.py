@@ -79,11 +79,8 @@ def old_knee_sliding(tmp_path_factory):
     return config, truth, events
 
 
-def test_no_false_trains_where_the_gain_drifts_up(old_knee_sliding):
-    """The noise level follows the drift (`_engine.noise_levels`): before, capped by the
-    recording's lowest-gain stretch, noise peaks made trains of 24-43 "slips" in three of
-    these four motions, with crepitus."""
-    config, truth, events = old_knee_sliding
+def _counts_and_trains(config, truth, events):
+    """Cycles counted per motion and the true slips of trains in each (`train_slips`)."""
     counts = count_cycles(events, truth["motion_start_s"], truth["motion_end_s"],
                           min_cycles=config.count.crepitus_min_cycles,
                           start_skip_s=config.count.crepitus_skip_s)
@@ -92,6 +89,15 @@ def test_no_false_trains_where_the_gain_drifts_up(old_knee_sliding):
                                min_slips=config.detect.min_burst_events)]
     n_trains = np.array([np.count_nonzero((trains >= a) & (trains <= b)) for a, b in
                          zip(truth["motion_start_s"], truth["motion_end_s"], strict=True)])
+    return counts, n_trains
+
+
+def test_no_false_trains_where_the_gain_drifts_up(old_knee_sliding):
+    """The noise level follows the drift (`_engine.noise_levels`): before, capped by the
+    recording's lowest-gain stretch, noise peaks made trains of 24-43 "slips" in three of
+    these four motions, with crepitus."""
+    config, truth, events = old_knee_sliding
+    counts, n_trains = _counts_and_trains(config, truth, events)
     assert (np.abs(counts.n_cycles - n_trains) <= 3).all(), (counts.n_cycles, n_trains)
     assert not counts.crepitus.any()
     assert events.in_burst.sum() <= 3, events.times_s[events.in_burst]  # measured 0
@@ -110,14 +116,7 @@ def _held_out_session(tmp_path, seed: int):
         truth = read_truth(s)
         events = detect_stream(s.mic, chunk_s=30.0, overlap_s=1.0,
                                **detection_params(config.detect))
-    counts = count_cycles(events, truth["motion_start_s"], truth["motion_end_s"],
-                          min_cycles=config.count.crepitus_min_cycles,
-                          start_skip_s=config.count.crepitus_skip_s)
-    slips = np.asarray(truth["slip_times_s"])
-    trains = slips[train_slips(slips, max_gap_s=config.detect.max_event_gap_ms * 1e-3,
-                               min_slips=config.detect.min_burst_events)]
-    n_trains = np.array([np.count_nonzero((trains >= a) & (trains <= b)) for a, b in
-                         zip(truth["motion_start_s"], truth["motion_end_s"], strict=True)])
+    counts, n_trains = _counts_and_trains(config, truth, events)
     return counts, n_trains, np.asarray(truth["motion_crepitus"], dtype=bool)
 
 
