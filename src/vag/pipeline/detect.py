@@ -176,14 +176,17 @@ def _run(read: Callable[[int, int], np.ndarray], n_samples: int, plan: engine.De
     span = (starting_time_s + plan.edge / rate, starting_time_s + (n_samples - plan.edge) / rate)
     sigma, tracked = _tracked(cand, plan, p, levels, cand_times, span)
     if levels is not None:
-        # weak stick-slip that no event marks (slips in a friction patch) is no noise: the
-        # levels again with the trains' frames busy, and the trains again where they change
-        again = engine.noise_levels(cand, plan, busy=engine.train_frames(
-            tracked.times_s - starting_time_s, tracked.burst_ids, cand, plan))
-        if not all(np.array_equal(a, b, equal_nan=True) for a, b in zip(again, levels,
-                                                                         strict=True)):
-            levels = again
-            sigma, tracked = _tracked(cand, plan, p, levels, cand_times, span)
+        # weak stick-slip that no event marks (slips in a friction patch) is no noise: where
+        # trains cover frames taken as quiet, the levels again with the trains' frames busy,
+        # and the trains again where the levels change
+        busy = engine.train_frames(tracked.times_s - starting_time_s, tracked.burst_ids,
+                                   cand, plan)
+        if (busy & engine.quiet_frames(cand, plan, levels)).any():
+            again = engine.noise_levels(cand, plan, busy=busy)
+            if not all(np.array_equal(a, b, equal_nan=True)
+                       for a, b in zip(again, levels, strict=True)):
+                levels = again
+                sigma, tracked = _tracked(cand, plan, p, levels, cand_times, span)
     if exclude_s:  # no slip inferred inside a BAD span either (a period bridging it)
         tracked = drop_tracked_in_spans(tracked, exclude_s)
     c = tracked.candidate

@@ -464,6 +464,12 @@ def _quiet_quantile(values: np.ndarray, quiet: np.ndarray, plan: DetectorPlan) -
     return (np.quantile(ratio, plan.noise_floor_quantile) if ratio.size else 1.0) * trend
 
 
+def _silent(c: Candidates) -> np.ndarray:
+    """Frames of digital silence (or as good as: median below `SILENCE_FRACTION` of the
+    peak)."""
+    return c.frame_flat | (c.frame_median <= SILENCE_FRACTION * c.peak_abs)
+
+
 def _enough_quiet(quiet: np.ndarray, silent: np.ndarray, plan: DetectorPlan) -> bool:
     """Whether the quiet frames can give the levels (`_quiet_quantile`): the recording
     is at least a window long, some window holds 1 / `MIN_QUIET_PER_WINDOW` of it quiet
@@ -526,7 +532,7 @@ def noise_levels(c: Candidates, plan: DetectorPlan, *, busy: np.ndarray | None =
     """
     if c.frame_median.size == 0:
         return c.frame_median.copy(), c.frame_mad.copy()
-    silent = c.frame_flat | (c.frame_median <= SILENCE_FRACTION * c.peak_abs)
+    silent = _silent(c)
     run_base = _noise_quantile(c.frame_median, silent, plan)
     run_sigma = MAD_TO_SIGMA * _noise_quantile(c.frame_mad, silent, plan)
     undefined = np.isnan(run_base)
@@ -586,6 +592,13 @@ def candidate_scores(c: Candidates, plan: DetectorPlan, *,
         z = (c.values - base_frames[frame]) / sigma
     z[~np.isfinite(z) | c.frame_flat[frame]] = -np.inf
     return z
+
+
+def quiet_frames(c: Candidates, plan: DetectorPlan,
+                 levels: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """Per frame, whether it is quiet at these `levels` (`noise_levels`): not digital
+    silence and farther than ``max_event_gap_ms`` from every event."""
+    return ~_silent(c) & ~_busy_frames(c, levels[0], levels[1], plan)
 
 
 def train_frames(times_s: np.ndarray, burst_ids: np.ndarray, c: Candidates,
