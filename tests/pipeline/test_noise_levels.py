@@ -107,3 +107,24 @@ def test_burst_longer_than_the_window_between_quiet_stretches():
     found = ev.times_s[ev.in_burst]
     assert np.mean(_nearest(truth, found) <= 0.002) >= 0.99
     assert np.mean(_nearest(found, truth) <= 0.002) >= 0.99
+
+
+def test_trains_are_tracked_again_only_where_the_levels_moved():
+    """`detect._levels_moved`: the second pass runs for a change above LEVEL_CHANGE (3 %)
+    in some frame, or a frame defined in one and not the other; not for the ~1 % shift of
+    the quiet quantile that busy trains give every frame."""
+    from vag.pipeline.detect import LEVEL_CHANGE, _levels_moved
+
+    base, sd = np.full(50, 2.0), np.full(50, 0.5)
+    assert not _levels_moved((base, sd), (base, sd))
+    assert not _levels_moved((base * 1.012, sd * 0.99), (base, sd))
+    lifted = sd.copy()
+    lifted[7] *= 1 + 2 * LEVEL_CHANGE
+    assert _levels_moved((base, lifted), (base, sd))
+    undefined = base.copy()
+    undefined[3] = np.nan
+    assert _levels_moved((undefined, sd), (base, sd))
+    assert not _levels_moved((undefined, sd), (undefined, sd))
+    zero = sd.copy()
+    zero[0] = 0.0
+    assert _levels_moved((base, sd), (base, zero))  # from 0: an infinite change

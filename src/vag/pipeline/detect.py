@@ -183,8 +183,7 @@ def _run(read: Callable[[int, int], np.ndarray], n_samples: int, plan: engine.De
                                    cand, plan)
         if (busy & engine.quiet_frames(cand, plan, levels)).any():
             again = engine.noise_levels(cand, plan, busy=busy)
-            if not all(np.array_equal(a, b, equal_nan=True)
-                       for a, b in zip(again, levels, strict=True)):
+            if _levels_moved(again, levels):
                 levels = again
                 sigma, tracked = _tracked(cand, plan, p, levels, cand_times, span)
     if exclude_s:  # no slip inferred inside a BAD span either (a period bridging it)
@@ -207,6 +206,33 @@ def _run(read: Callable[[int, int], np.ndarray], n_samples: int, plan: engine.De
                       bursts=_bursts(tracked), sample_indices=onsets, noise_levels=noise,
                       sampling_rate=rate, method=plan.method, params=params,
                       warnings=plan.warnings, inferred=~found)
+
+
+#: Relative change of a frame's noise baseline or sd (`_levels_moved`) below which the
+#: trains are not tracked again with the levels re-taken around them.
+LEVEL_CHANGE = 0.03
+
+
+def _levels_moved(again: tuple[np.ndarray, np.ndarray],
+                  levels: tuple[np.ndarray, np.ndarray]) -> bool:
+    """Whether the levels re-taken with the trains' frames busy differ from the first by
+    more than `LEVEL_CHANGE` in some frame (or are defined in other frames).
+
+    Busy trains leave fewer quiet frames, so the recording's quantile of them moves a
+    little everywhere (0.2-1.2 % on `bench_detect`'s signal, every frame): tracking the
+    trains again for that cost the detector a third more time and moved nothing a lab
+    would see. The cases the second pass is for move them 10 % to 2x (weak slips in a
+    friction patch taken as noise; the lowest-gain level where few frames are quiet).
+    """
+    for a, b in zip(again, levels, strict=True):
+        if not np.array_equal(np.isnan(a), np.isnan(b)):
+            return True
+        both = ~np.isnan(b)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            change = np.abs(a[both] - b[both]) / np.abs(b[both])
+        if change.size and not np.all(change <= LEVEL_CHANGE):  # inf/NaN (0 before) too
+            return True
+    return False
 
 
 def _tracked(cand: engine.Candidates, plan: engine.DetectorPlan, p: DetectSection,
