@@ -99,12 +99,13 @@ def test_simulate_process_report(tmp_path):
 @pytest.mark.skipif(not vag._fork.FORK_OK, reason="forks on Linux only")
 def test_process_draws_the_same_report_on_a_standby(tmp_path, monkeypatch):
     """`vag process` with several CPUs draws the report in a forked standby process, its
-    figures side by side: the same bytes as with one CPU (drawn in turn, here), and the
-    same again when the standby fails to get ready (the report is then drawn here)."""
+    figures side by side: the same bytes as with one CPU (drawn in turn, here), as for a
+    long session (drawn here) and as when the standby fails to get ready (drawn here)."""
     from typer.testing import CliRunner
 
     import vag._fork
     import vag.cli.process
+    import vag.pipeline.process
     from vag.cli.main import app
     from vag.simulate import simulate_session
 
@@ -119,8 +120,11 @@ def test_process_draws_the_same_report_on_a_standby(tmp_path, monkeypatch):
     _PID_LOG[:] = [tmp_path / "pids.txt"]
     monkeypatch.setattr(vag.cli.process, "_write_report", _write_report_logged)
     for name, cpus, preload in [("one cpu", 1, None), ("standby", 2, None),
-                                ("broken standby", 2, broken)]:
+                                ("long session", 2, None), ("broken standby", 2, broken)]:
         monkeypatch.setattr(vag._fork, "available_cpus", lambda cpus=cpus: cpus)
+        # A session this long (here: any) is drawn here, in turn: the memory of the whole.
+        monkeypatch.setattr(vag.pipeline.process, "LONG_SESSION_SAMPLES",
+                            1000 if name == "long session" else 12_000_000)
         if preload is not None:
             monkeypatch.setattr(vag.cli.process, "_preload_report", preload)
         out = tmp_path / name
@@ -129,9 +133,9 @@ def test_process_draws_the_same_report_on_a_standby(tmp_path, monkeypatch):
         runs[name] = {p.relative_to(out).as_posix(): stamp.sub(b"T", p.read_bytes())
                       for p in sorted(out.rglob("*")) if p.is_file()}
     assert len(runs["one cpu"]) == 8  # 4 outputs, report.html and 3 figures
-    assert runs["standby"] == runs["one cpu"] == runs["broken standby"]
+    assert runs["standby"] == runs["one cpu"] == runs["long session"] == runs["broken standby"]
     drawn_by = [int(line) for line in (tmp_path / "pids.txt").read_text().split()]
-    assert [pid == os.getpid() for pid in drawn_by] == [True, False, True]
+    assert [pid == os.getpid() for pid in drawn_by] == [True, False, True, True]
 
 
 #: Where `_write_report_logged` appends the pid of the process that draws a report.

@@ -58,7 +58,7 @@ def process(
     target = out or default_out_dir(session)
     check_replaceable(target, keep=[session])  # before the work, not after it
     with contextlib.ExitStack() as stack:
-        also = None if no_report else _report_writer(stack)
+        also = None if no_report else _report_writer(stack, session)
         with imports_frozen():
             result = process_session(session, config=cfg, pipeline=pipeline)
             out_dir = write_outputs(result, target, also=also)
@@ -79,25 +79,41 @@ def process(
     typer.echo(f"wrote {out_dir}")
 
 
-def _report_writer(stack: contextlib.ExitStack) -> Callable[..., Path]:
+def _report_writer(stack: contextlib.ExitStack, session: Path) -> Callable[..., Path]:
     """The report writer for `write_outputs`' ``also``, drawn on the other CPUs.
 
     With more than one CPU (on Linux: `vag._fork.FORK_OK`), a standby copy of this
     process is made now, before matplotlib is imported: it imports the report while this
     one runs the pipeline, then draws the report from the written files, its figures side
     by side (`vag._fork`). The report is the same bytes; only the waiting is shorter.
-    Otherwise (or if the standby fails) it is drawn here.
+    Otherwise, or if the standby fails, it is drawn here, in turn; and so for a long
+    session (`_short`), where the standby and its child, while this process holds the
+    pipeline's results, would add ~100 MB at 1 h to the memory of the whole.
     """
     from vag._fork import Standby, available_cpus
 
     workers = available_cpus()
-    if workers <= 1:
+    if workers <= 1 or not _short(session):
         return _write_report
     standby = stack.enter_context(Standby(_preload_report))
 
     def write(folder: Path, **kwargs: object) -> Path:
         return standby.run(_write_report, folder, workers=workers, **kwargs)
     return write
+
+
+def _short(session: Path) -> bool:
+    """Whether the session's mic is shorter than `LONG_SESSION_SAMPLES` (10 min at 20 kHz);
+    False for a file that does not open (the pipeline then says why)."""
+    from vag.errors import VagError
+    from vag.io import read_session
+    from vag.pipeline.process import LONG_SESSION_SAMPLES
+
+    try:
+        with read_session(session) as opened:
+            return opened.mic.n_samples < LONG_SESSION_SAMPLES
+    except (VagError, OSError, ValueError):
+        return False
 
 
 def _preload_report() -> None:
