@@ -6,7 +6,7 @@ artists are Python), so a thread gains nothing; a forked child starts with every
 and every array of its parent already there (copy-on-write), does its share and sends
 back the result (PNG bytes) through a pipe. On a two-core machine the subject report's
 four tasks (three figures and the audio players) take about half their sum; the CPU time
-is a little more (the children's page faults), see docs/reports.md.
+is more (the children's page faults), see docs/reports.md.
 
 The results are the same bytes as in turn: a child runs the same code on the same state.
 Whatever goes wrong in a child (an exception, a signal, a result that does not arrive

@@ -117,10 +117,10 @@ def write_subject_report(out_dir: str | Path, *, config: Config | None = None,
         ``section.key=value`` changes applied on top (of `config`, or of the recorded
         configuration), e.g. ``["model.damping_ratio=0.34"]``.
     workers : int
-        More than 1: the figures are drawn at the same time in forked copies of this
-        process (`vag._fork`; on Linux), the same bytes as with 1,
-        in about the time of the longest figure instead of the sum. The CLI passes the
-        number of CPUs; `vag batch`, whose sessions run in parallel already, passes 1.
+        More than 1: the figures and the audio players are made in that many processes
+        at once, this one and forked copies of it (`vag._fork`; on Linux), the same bytes
+        as with 1; with two, in about half the time. The CLI passes the number of CPUs;
+        `vag batch`, whose sessions run in parallel already, passes 1.
 
     Returns
     -------
