@@ -103,11 +103,12 @@ def test_no_false_trains_where_the_gain_drifts_up(old_knee_sliding):
     assert events.in_burst.sum() <= 3, events.times_s[events.in_burst]  # measured 0
 
 
-def _held_out_session(tmp_path, seed: int):
+def _held_out_session(tmp_path, seed: int, first_seed: int = 3000):
     """Session `seed` of ``eval_detect.py --case drift-patchy --first-seed 3000`` (sessions
-    the chirp rules were not tuned on): its counts per motion and the slips of its trains."""
+    the chirp rules were not tuned on; or of `first_seed`): its counts per motion and the
+    slips of its trains."""
     config = load_config().replace("simulate", gain_drift_fraction=0.6)
-    age = float(np.linspace(22.0, 80.0, 10)[seed - 3000])
+    age = float(np.linspace(22.0, 80.0, 10)[seed - first_seed])
     path = simulate_session(
         tmp_path / "s.h5", config=config, seed=seed,
         subject=default_subject(config=config, seed=seed, age_years=age), n_motion_pairs=2,
@@ -134,3 +135,18 @@ def test_noise_level_where_few_frames_are_quiet(tmp_path, seed):
     ok = np.abs(counts.n_cycles - n_trains) <= np.maximum(3, 0.05 * n_trains)
     assert ok.all(), (counts.n_cycles, n_trains)
     assert not (counts.crepitus & ~crepitus).any(), (counts.crepitus, crepitus)
+
+
+def test_patch_stretch_cut_out_of_a_run_is_counted_by_periodicity(tmp_path):
+    """Session 5000 of ``--first-seed 5000``: a 42 s motion of a 22-year-old with 2550 slips
+    of trains, its patch slips scoring 5-8 noise sds (gated, above the periodicity gate).
+    Its events form one run over the whole motion; the clean-up cuts the run where the
+    period steps in a patch, but the periodicity was looked for only outside the run's
+    whole span, so the 0.85 s stretch cut out (79.9-80.7 s, 67 slips) and others counted
+    nothing: 2413 before (5.4 % short), within max(3, 5 %) now (`periodic._covered`)."""
+    counts, n_trains, crepitus = _held_out_session(tmp_path, 5000, first_seed=5000)
+    long = n_trains > 2000
+    assert long.sum() == 1, n_trains
+    ok = np.abs(counts.n_cycles - n_trains) <= np.maximum(3, 0.05 * n_trains)
+    assert ok[long].all(), (counts.n_cycles, n_trains)
+    assert counts.crepitus[long].all()

@@ -308,7 +308,7 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
                 periodic_flags.append(periodic)
                 counted.append("period" if periodic else "events")
     # where single slips are invisible: periodic stretches of the gated candidates
-    covered = [(m[0][0], m[-1][0]) for m in bursts]
+    covered = _covered(bursts, counted, times, weak, scores, rules)
     for members in _periodicity_bursts(times, np.flatnonzero(scores > rules.periodicity_gate),
                                        weak, scores, rules, covered):
         members = [m for m in members
@@ -349,6 +349,26 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
         slot_s=rules.slot_tolerance_s, slot_fraction=rules.period_tolerance,
         busy_s=busy), bursts, busy)
     return _assemble(times, strong, bursts + chirps, counted + ["period"] * len(chirps))
+
+
+def _covered(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.ndarray,
+             weak: np.ndarray, scores: np.ndarray, rules: PeriodRules,
+             ) -> list[tuple[float, float]]:
+    """The spans the threshold-seeded `bursts` count, where no periodicity burst is looked
+    for: each burst's span without the holes the clean-up (`_tidy`) cuts inside it. A run of
+    events can span a whole motion while its period steps at a friction patch's edge; the
+    patch's stretch that `_split_off_period` cuts out is left to the periodicity. What the
+    clean-up trims off a burst's ends stays covered (background beyond a train's edge)."""
+    out: list[tuple[float, float]] = []
+    for members, kind in zip(bursts, counted, strict=True):
+        pieces = _tidy([members], [kind], times, weak, scores, rules, split=True)[0]
+        if len(pieces) < 2:
+            out.append((members[0][0], members[-1][0]))
+            continue
+        ends = [members[0][0]] + [t for q in pieces for t in (q[0][0], q[-1][0])][1:-1] + [
+            members[-1][0]]
+        out += list(zip(ends[::2], ends[1::2], strict=True))
+    return out
 
 
 def _tidy(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.ndarray,
