@@ -144,7 +144,7 @@ def test_patch_stretch_cut_out_of_a_run_is_counted_by_periodicity(tmp_path):
     period steps in a patch, but the periodicity was looked for only outside the run's
     whole span, so the 0.85 s stretch cut out (79.9-80.7 s, 67 slips) and others counted
     nothing: 2413 before (5.4 % short), within max(3, 5 %) now (`periodic._covered`)."""
-    counts, n_trains, crepitus = _held_out_session(tmp_path, 5000, first_seed=5000)
+    counts, n_trains, _ = _held_out_session(tmp_path, 5000, first_seed=5000)
     long = n_trains > 2000
     assert long.sum() == 1, n_trains
     ok = np.abs(counts.n_cycles - n_trains) <= np.maximum(3, 0.05 * n_trains)

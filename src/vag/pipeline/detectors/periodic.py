@@ -365,8 +365,8 @@ def _covered(bursts: list[list[tuple[float, int]]], counted: list[str], times: n
         if len(pieces) < 2:
             out.append((members[0][0], members[-1][0]))
             continue
-        ends = [members[0][0]] + [t for q in pieces for t in (q[0][0], q[-1][0])][1:-1] + [
-            members[-1][0]]
+        inner = [t for q in pieces for t in (q[0][0], q[-1][0])][1:-1]
+        ends = [members[0][0], *inner, members[-1][0]]
         out += list(zip(ends[::2], ends[1::2], strict=True))
     return out
 
