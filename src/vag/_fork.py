@@ -147,9 +147,10 @@ def _collect(child: tuple[int, int] | None) -> tuple[bool, object]:
 
 
 def _send(fd: int, value: object) -> None:
-    """Write `value` pickled, with its length first, and close `fd`."""
-    data = pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL)
+    """Write `value` pickled, with its length first; `fd` is closed whatever happens (a
+    value that cannot be pickled leaves the reader an empty, so failed, message)."""
     with os.fdopen(fd, "wb") as pipe:
+        data = pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL)
         pipe.write(len(data).to_bytes(8, "little"))
         pipe.write(data)
 
@@ -185,8 +186,7 @@ class Standby:
         request_r, request_w = os.pipe()
 
         def serve() -> object:
-            with os.fdopen(request_w, "wb"):
-                pass  # this end is the parent's
+            os.close(request_w)  # this end is the parent's
             prepare()
             ok, call = _receive(request_r)
             os.close(request_r)
@@ -206,21 +206,16 @@ class Standby:
         """``function(*args, **kwargs)``, in the child when it is ready and works; here
         otherwise (so an error is raised from here, as without a child)."""
         child, fd = self._child, self._request_fd
-        self._request_fd = None
+        self._request_fd = None  # `_send` closes it
         if child is not None and fd is not None:
             try:
                 _send(fd, (function, args, kwargs))
-                fd = None
             except (OSError, pickle.PicklingError, TypeError, AttributeError):
-                pass
+                pass  # not sent (the child then stops): run it here
             else:
                 ok, value = _receive(child[1])
                 if ok:
                     return value  # type: ignore[return-value]
-            finally:
-                if fd is not None:
-                    with contextlib.suppress(OSError):
-                        os.close(fd)
         return function(*args, **kwargs)
 
     def close(self) -> None:
