@@ -1,12 +1,26 @@
-"""`running_quantile` and `running_median` equal pandas' centred rolling ones, bit for bit."""
+"""`running_quantile` and `running_median` equal pandas' centred rolling ones, bit for bit,
+and so does the loop they replaced (`running_quantile_loop`, `running_median_loop`): the
+tests of pandas run for both, and random inputs compare the two."""
 
 from __future__ import annotations
 
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from vag.pipeline.detectors._running import running_median, running_quantile
+from vag.pipeline.detectors._running import (
+    _WaveletMatrix,
+    running_median,
+    running_median_loop,
+    running_quantile,
+    running_quantile_loop,
+)
+
+#: The selection by a wavelet matrix, and the loop that is its reference.
+QUANTILES = [running_quantile, running_quantile_loop]
+MEDIANS = [running_median, running_median_loop]
 
 
 def _pandas(values: np.ndarray, window: int, q: float) -> np.ndarray:
@@ -14,9 +28,10 @@ def _pandas(values: np.ndarray, window: int, q: float) -> np.ndarray:
             .to_numpy())
 
 
+@pytest.mark.parametrize("running_quantile", QUANTILES)
 @pytest.mark.parametrize("seed", range(10))
 @pytest.mark.parametrize("window", [1, 2, 3, 4, 7, 40, 400])
-def test_equals_pandas(seed, window):
+def test_equals_pandas(seed, window, running_quantile):
     rng = np.random.default_rng(seed)
     n = int(rng.integers(1, 1500))
     values = np.abs(rng.standard_normal(n)) * np.exp(rng.normal(0, 2))
@@ -33,13 +48,15 @@ def test_equals_pandas(seed, window):
                                     np.zeros(30), np.full(30, 2.5), np.array([3.0]),
                                     np.r_[np.full(300, np.nan), 1.0, np.full(300, np.nan)]])
 @pytest.mark.parametrize("window", [1, 5, 400])
-def test_empty_silent_constant_and_all_missing(values, window):
+@pytest.mark.parametrize("running_quantile", QUANTILES)
+def test_empty_silent_constant_and_all_missing(values, window, running_quantile):
     got = running_quantile(values, window, 0.1)
     assert got.shape == values.shape
     assert np.array_equal(got, _pandas(values, window, 0.1), equal_nan=True)
 
 
-def test_ties_and_runs():
+@pytest.mark.parametrize("running_quantile", QUANTILES)
+def test_ties_and_runs(running_quantile):
     values = np.repeat([1.0, 3.0, 2.0, 2.0, 5.0], 37)
     for window in (6, 37, 100):
         for q in (0.1, 0.5):
@@ -47,14 +64,16 @@ def test_ties_and_runs():
                                   _pandas(values, window, q))
 
 
-def test_errors():
+@pytest.mark.parametrize("running_quantile", QUANTILES)
+def test_errors(running_quantile):
     with pytest.raises(ValueError, match="window must be >= 1"):
         running_quantile(np.ones(3), 0, 0.5)
     with pytest.raises(ValueError, match=r"quantile must be in \[0, 1\]"):
         running_quantile(np.ones(3), 3, 1.5)
 
 
-def test_equals_pandas_on_the_detector_frames():
+@pytest.mark.parametrize("running_quantile", QUANTILES)
+def test_equals_pandas_on_the_detector_frames(running_quantile):
     """The noise level's own input: per-frame medians of a detection function, with the
     window the shipped config gives (20 s of 50 ms frames)."""
     from vag.pipeline.detect import _plan, _resolve
@@ -76,8 +95,10 @@ def test_equals_pandas_on_the_detector_frames():
                               equal_nan=True)
 
 
+@pytest.mark.parametrize(("running_quantile", "running_median"),
+                         list(zip(QUANTILES, MEDIANS, strict=True)))
 @pytest.mark.parametrize("seed", range(40))
-def test_min_periods_and_the_median_equal_pandas(seed):
+def test_min_periods_and_the_median_equal_pandas(seed, running_quantile, running_median):
     """`_quiet_quantile`'s running median of the quiet frames (NaN elsewhere) with
     ``min_periods``; an even count's median is ``(a + b) / 2`` in pandas, which the 0.5
     quantile's ``a + (b - a) / 2`` misses in the last bit on some of these inputs."""
@@ -94,6 +115,73 @@ def test_min_periods_and_the_median_equal_pandas(seed):
                           rolling.quantile(0.3).to_numpy(), equal_nan=True)
 
 
-def test_min_periods_errors():
+@pytest.mark.parametrize("running_median", MEDIANS)
+def test_min_periods_errors(running_median):
     with pytest.raises(ValueError, match="min_periods must be >= 1"):
         running_median(np.ones(3), 3, min_periods=0)
+    with pytest.raises(ValueError, match="min_periods must be >= 1"):
+        running_quantile(np.ones(3), 3, 0.5, min_periods=0)
+
+
+@st.composite
+def _series(draw):
+    """Values with ties, runs of NaN and of one value, and a window, `min_periods` and a
+    quantile: tiny windows, windows longer than the series, all of it missing."""
+    n = draw(st.integers(0, 120))
+    levels = draw(st.lists(st.floats(-1e6, 1e6, allow_nan=False, width=64), min_size=1,
+                           max_size=6))  # few distinct values: ties
+    values = np.array(draw(st.lists(st.one_of(st.sampled_from(levels),
+                                              st.floats(0, 10, allow_nan=False),
+                                              st.just(np.nan)),
+                                    min_size=n, max_size=n)), dtype=np.float64)
+    for _ in range(draw(st.integers(0, 3))):  # runs of NaN or of one value
+        a = draw(st.integers(0, max(0, n - 1)))
+        values[a:a + draw(st.integers(0, 40))] = draw(st.sampled_from([np.nan, levels[0]]))
+    window = draw(st.integers(1, 150))
+    min_periods = draw(st.integers(1, window))
+    quantile = draw(st.one_of(st.sampled_from([0.0, 0.01, 0.5, 1.0]), st.floats(0, 1)))
+    return values, window, min_periods, quantile
+
+
+@settings(max_examples=400, deadline=None)
+@given(_series())
+def test_selection_equals_the_loop_and_pandas(case):
+    values, window, min_periods, quantile = case
+    rolling = pd.Series(values, dtype=np.float64).rolling(window, center=True,
+                                                          min_periods=min_periods)
+    got = running_quantile(values, window, quantile, min_periods=min_periods)
+    assert np.array_equal(got, running_quantile_loop(values, window, quantile,
+                                                     min_periods=min_periods), equal_nan=True)
+    assert np.array_equal(got, rolling.quantile(quantile).to_numpy(), equal_nan=True)
+    got = running_median(values, window, min_periods=min_periods)
+    assert np.array_equal(got, running_median_loop(values, window, min_periods=min_periods),
+                          equal_nan=True)
+    assert np.array_equal(got, rolling.median().to_numpy(), equal_nan=True)
+
+
+@pytest.mark.parametrize("m", [1, 2, 3, 5, 64, 65, 300])
+def test_wavelet_matrix_kth_of_every_range(m):
+    """Every range's every order statistic, against a sort."""
+    ranks = np.random.default_rng(m).permutation(m)
+    matrix = _WaveletMatrix(ranks)
+    lo, hi = np.triu_indices(m + 1, 1)
+    if m > 100:  # a sample of the ranges
+        pick = np.random.default_rng(0).choice(lo.size, 3000, replace=False)
+        lo, hi = lo[pick], hi[pick]
+    size = hi - lo
+    for frac in (0.0, 0.3, 0.999):
+        k = (frac * size).astype(np.int64)
+        want = [np.sort(ranks[a:b])[j] for a, b, j in zip(lo, hi, k, strict=True)]
+        assert np.array_equal(matrix.kth(lo, hi, k), want)
+
+
+def test_an_hour_of_frames_equals_the_loop():
+    """72 000 frames (an hour of 50 ms frames) with the shipped window of 400."""
+    rng = np.random.default_rng(3)
+    values = np.abs(rng.standard_normal(72_000)) * np.linspace(0.5, 2, 72_000)
+    values[rng.random(values.size) < 0.4] = np.nan
+    values[20_000:21_000] = np.nan
+    assert np.array_equal(running_quantile(values, 400, 0.1),
+                          running_quantile_loop(values, 400, 0.1), equal_nan=True)
+    assert np.array_equal(running_median(values, 400, min_periods=40),
+                          running_median_loop(values, 400, min_periods=40), equal_nan=True)

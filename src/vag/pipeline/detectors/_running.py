@@ -6,8 +6,15 @@
 more than the whole detection of a two-minute session. `running_quantile` and
 `running_median` give the same numbers: the same centred windows, NaN skipped, the same
 `min_periods`, and the same arithmetic on the order statistics (``lo + (hi - lo) *
-fraction``; a median's ``(a + b) / 2``), from a sorted list of the window's values kept
-up to date as the window slides (what pandas' skiplist holds).
+fraction``; a median's ``(a + b) / 2``).
+
+The order statistics are selected exactly, for all windows at once, from a wavelet
+matrix of the values' ranks (`_WaveletMatrix`: one bit of the rank per level, so a
+window's k-th smallest takes ``log2(n)`` steps of array arithmetic over all windows);
+before, a Python loop kept each window's values in a sorted list as it slid (what pandas'
+skiplist holds): 1.6 ms for 1200 frames, the running quantile of a minute's noise level,
+and 16 such calls per detection. That loop stays as the reference
+(`running_quantile_loop`, `running_median_loop`; the tests compare both with pandas).
 """
 
 from __future__ import annotations
@@ -17,6 +24,62 @@ from bisect import bisect_left, insort
 from collections.abc import Callable
 
 import numpy as np
+
+
+def running_quantile_loop(values: np.ndarray, window: int, quantile: float, *,
+                          min_periods: int = 1) -> np.ndarray:
+    """`running_quantile` by a loop over the windows, each one's values kept sorted as it
+    slides (the reference)."""
+    if not 0.0 <= quantile <= 1.0:
+        raise ValueError(f"quantile must be in [0, 1], not {quantile}")
+
+    def pick(live: list[float]) -> float:
+        count = len(live)
+        if count == 1:
+            return live[0]
+        position = quantile * (count - 1)
+        k = int(position)
+        if position == k:
+            return live[k]
+        low, high = live[k], live[k + 1]
+        return low + (high - low) * (position - k)
+
+    return _running(values, window, min_periods, pick)
+
+
+def running_median_loop(values: np.ndarray, window: int, *, min_periods: int = 1
+                        ) -> np.ndarray:
+    """`running_median` by a loop over the windows (the reference)."""
+
+    def pick(live: list[float]) -> float:
+        middle = len(live) // 2
+        return live[middle] if len(live) % 2 else (live[middle - 1] + live[middle]) / 2
+
+    return _running(values, window, min_periods, pick)
+
+
+def _running(values: np.ndarray, window: int, min_periods: int,
+             pick: Callable[[list[float]], float]) -> np.ndarray:
+    """`pick` of each centred window's values, sorted (NaN left out)."""
+    _check(window, min_periods)
+    vals = np.asarray(values, dtype=np.float64).tolist()
+    n = len(vals)
+    out = [math.nan] * n
+    offset = (window - 1) // 2  # sample i's window: vals[i + offset + 1 - window : i + offset + 1]
+    live = sorted(v for v in vals[:offset] if v == v)  # its values, sorted; NaN left out
+    for i in range(n):
+        enter = i + offset  # one value enters the window and one leaves it, when they exist
+        if enter < n:
+            v = vals[enter]
+            if v == v:  # not NaN
+                insort(live, v)
+        if enter >= window:
+            v = vals[enter - window]
+            if v == v:
+                del live[bisect_left(live, v)]
+        if live and len(live) >= min_periods:
+            out[i] = pick(live)
+    return np.array(out, dtype=np.float64)
 
 
 def running_quantile(values: np.ndarray, window: int, quantile: float, *,
@@ -42,19 +105,17 @@ def running_quantile(values: np.ndarray, window: int, quantile: float, *,
     """
     if not 0.0 <= quantile <= 1.0:
         raise ValueError(f"quantile must be in [0, 1], not {quantile}")
-
-    def pick(live: list[float]) -> float:
-        count = len(live)
-        if count == 1:
-            return live[0]
-        position = quantile * (count - 1)
-        k = int(position)
-        if position == k:
-            return live[k]
-        low, high = live[k], live[k + 1]
-        return low + (high - low) * (position - k)
-
-    return _running(values, window, min_periods, pick)
+    _check(window, min_periods)
+    used, count, select = _windows(values, window, min_periods)
+    out = np.full(used.size, np.nan)
+    if count.size:
+        position = quantile * (count - 1)  # as pandas: the float, its integer part, the rest
+        k = position.astype(np.int64)
+        fraction = position - k
+        low, high = select(k, np.minimum(k + 1, count - 1))
+        with np.errstate(invalid="ignore", over="ignore"):
+            out[used] = np.where(fraction == 0, low, low + (high - low) * fraction)
+    return out
 
 
 def running_median(values: np.ndarray, window: int, *, min_periods: int = 1) -> np.ndarray:
@@ -62,36 +123,87 @@ def running_median(values: np.ndarray, window: int, *, min_periods: int = 1) -> 
     center=True, min_periods=min_periods).median()`` to the bit (an even count's median is
     the mean of the middle two, ``(a + b) / 2``, not the 0.5 quantile's ``a + (b - a) / 2``,
     which differs in the last bit). Parameters as `running_quantile`."""
+    _check(window, min_periods)
+    used, count, select = _windows(values, window, min_periods)
+    out = np.full(used.size, np.nan)
+    if count.size:
+        low, high = select((count - 1) // 2, count // 2)
+        with np.errstate(invalid="ignore", over="ignore"):
+            out[used] = np.where(count % 2 == 1, low, (low + high) / 2)
+    return out
 
-    def pick(live: list[float]) -> float:
-        middle = len(live) // 2
-        return live[middle] if len(live) % 2 else (live[middle - 1] + live[middle]) / 2
 
-    return _running(values, window, min_periods, pick)
-
-
-def _running(values: np.ndarray, window: int, min_periods: int,
-             pick: Callable[[list[float]], float]) -> np.ndarray:
-    """`pick` of each centred window's values, sorted (NaN left out)."""
+def _check(window: int, min_periods: int) -> None:
     if window < 1:
         raise ValueError(f"window must be >= 1, not {window}")
     if min_periods < 1:
         raise ValueError(f"min_periods must be >= 1, not {min_periods}")
-    vals = np.asarray(values, dtype=np.float64).tolist()
-    n = len(vals)
-    out = [math.nan] * n
-    offset = (window - 1) // 2  # sample i's window: vals[i + offset + 1 - window : i + offset + 1]
-    live = sorted(v for v in vals[:offset] if v == v)  # its values, sorted; NaN left out
-    for i in range(n):
-        enter = i + offset  # one value enters the window and one leaves it, when they exist
-        if enter < n:
-            v = vals[enter]
-            if v == v:  # not NaN
-                insort(live, v)
-        if enter >= window:
-            v = vals[enter - window]
-            if v == v:
-                del live[bisect_left(live, v)]
-        if live and len(live) >= min_periods:
-            out[i] = pick(live)
-    return np.array(out, dtype=np.float64)
+
+
+def _windows(values: np.ndarray, window: int, min_periods: int
+             ) -> tuple[np.ndarray, np.ndarray,
+                        Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]]:
+    """Which windows hold `min_periods` values at least, their counts of values, and
+    ``select(k1, k2)``: their k1-th and k2-th smallest values (0-based, per window, each
+    below its count)."""
+    vals = np.asarray(values, dtype=np.float64).ravel()
+    n = vals.size
+    finite = ~np.isnan(vals)
+    before = np.zeros(n + 1, dtype=np.int64)  # values before each position
+    np.cumsum(finite, out=before[1:])
+    ends = np.arange(n) + ((window - 1) // 2 + 1)  # one past each window's last sample
+    hi = before[np.minimum(ends, n)]  # the windows as ranges of the values, NaN left out
+    lo = before[np.maximum(ends - window, 0)]
+    count = hi - lo
+    used = count >= min_periods  # (>= 1)
+    lo, hi, count = lo[used], hi[used], count[used]
+    present = vals[finite]
+    order = np.argsort(present, kind="stable")
+    ranks = np.empty(present.size, dtype=np.int64)
+    ranks[order] = np.arange(present.size)
+    matrix = _WaveletMatrix(ranks) if count.size else None
+    ordered = present[order]
+
+    def select(k1: np.ndarray, k2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        assert matrix is not None
+        both = matrix.kth(np.concatenate((lo, lo)), np.concatenate((hi, hi)),
+                          np.concatenate((k1, k2)))
+        return ordered[both[:lo.size]], ordered[both[lo.size:]]
+
+    return used, count, select
+
+
+class _WaveletMatrix:
+    """The k-th smallest of any range of a sequence of distinct ranks ``0 .. m - 1``.
+
+    Level by level from the top bit of the ranks, the sequence is split stably into those
+    with that bit 0 and those with it 1 (the next level's order), keeping per level the
+    count of zeros before each position. A range's k-th smallest then follows the range
+    down the levels: to the zeros when it holds more than k of them, else to the ones
+    (k less the zeros); the range it ends in holds that rank only.
+    """
+
+    def __init__(self, ranks: np.ndarray) -> None:
+        m = ranks.size
+        self.zeros_before: list[tuple[np.ndarray, int]] = []  # per level, top first
+        seq = ranks.astype(np.int32)
+        for level in reversed(range(max(1, (m - 1).bit_length()))):
+            one = (seq >> level) & 1 == 1
+            zeros = np.zeros(m + 1, dtype=np.int32)
+            np.cumsum(~one, out=zeros[1:])
+            self.zeros_before.append((zeros, int(zeros[-1])))
+            seq = np.concatenate((seq[~one], seq[one]))
+        self.last = seq  # the ranks in the order the last level leaves them
+
+    def kth(self, lo: np.ndarray, hi: np.ndarray, k: np.ndarray) -> np.ndarray:
+        """The `k`-th smallest (0-based) of ``ranks[lo:hi]``, per element (k < hi - lo)."""
+        q = k.size
+        ends = np.concatenate((lo, hi)).astype(np.int32)  # both ends of each range
+        k = k.astype(np.int32)
+        for zeros, total in self.zeros_before:
+            z = zeros[ends]
+            n_zeros = z[q:] - z[:q]
+            one = k >= n_zeros
+            k -= n_zeros * one
+            ends = np.where(np.concatenate((one, one)), ends + (total - z), z)
+        return self.last[ends[:q]]
