@@ -170,7 +170,11 @@ def _run(read: Callable[[int, int], np.ndarray], n_samples: int, plan: engine.De
     cand = engine.collect(outputs)
     if exclude_s:  # BAD annotations: no events there, and left out of the noise floor
         cand = exclude_spans(cand, exclude_s, plan, starting_time_s=starting_time_s)
-    levels = engine.noise_levels(cand, plan) if cand.peaks.size else None  # once for both
+    levels: tuple[np.ndarray, np.ndarray] | None = None
+    running: tuple[np.ndarray, np.ndarray] | None = None
+    if cand.peaks.size:  # the levels once for events and scores; the running ones for both
+        running = engine.running_levels(cand, plan)  # passes (they do not depend on `busy`)
+        levels = engine.noise_levels(cand, plan, running=running)
     rate = plan.sampling_rate
     cand_times = starting_time_s + cand.onsets / rate
     span = (starting_time_s + plan.edge / rate, starting_time_s + (n_samples - plan.edge) / rate)
@@ -182,7 +186,7 @@ def _run(read: Callable[[int, int], np.ndarray], n_samples: int, plan: engine.De
         busy = engine.train_frames(tracked.times_s - starting_time_s, tracked.burst_ids,
                                    cand, plan)
         if (busy & engine.quiet_frames(cand, plan, levels)).any():
-            again = engine.noise_levels(cand, plan, busy=busy)
+            again = engine.noise_levels(cand, plan, busy=busy, running=running)
             if _levels_moved(again, levels):
                 levels = again
                 sigma, tracked = _tracked(cand, plan, p, levels, cand_times, span)

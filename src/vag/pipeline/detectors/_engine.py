@@ -501,7 +501,17 @@ def _busy_frames(c: Candidates, base: np.ndarray, sigma: np.ndarray,
     return np.cumsum(marks[:-1]) > 0
 
 
+def running_levels(c: Candidates, plan: DetectorPlan) -> tuple[np.ndarray, np.ndarray]:
+    """The plain running levels that `noise_levels` starts from: the running
+    `noise_quantile` over `noise_window_s` of the per-frame medians and of the MADs
+    (x 1.4826), digital silence left out (NaN where a window holds nothing else)."""
+    silent = _silent(c)
+    return (_noise_quantile(c.frame_median, silent, plan),
+            MAD_TO_SIGMA * _noise_quantile(c.frame_mad, silent, plan))
+
+
 def noise_levels(c: Candidates, plan: DetectorPlan, *, busy: np.ndarray | None = None,
+                 running: tuple[np.ndarray, np.ndarray] | None = None,
                  ) -> tuple[np.ndarray, np.ndarray]:
     """Noise baseline and robust standard deviation of `d`, per frame.
 
@@ -528,13 +538,13 @@ def noise_levels(c: Candidates, plan: DetectorPlan, *, busy: np.ndarray | None =
     the spread, neither triggers events nor hides them. Frames of digital silence (90 % of
     samples repeating exactly: the Hilbert transform leaks a faint copy of the neighbouring
     signal into them) are left out, and `finalize` takes no event from them; where nothing
-    else is left the levels are NaN.
+    else is left the levels are NaN. `running`: the `running_levels` of `c` when already
+    computed (they do not depend on `busy`).
     """
     if c.frame_median.size == 0:
         return c.frame_median.copy(), c.frame_mad.copy()
     silent = _silent(c)
-    run_base = _noise_quantile(c.frame_median, silent, plan)
-    run_sigma = MAD_TO_SIGMA * _noise_quantile(c.frame_mad, silent, plan)
+    run_base, run_sigma = running_levels(c, plan) if running is None else running
     undefined = np.isnan(run_base)
     base, sigma = run_base, run_sigma
     previous = None
