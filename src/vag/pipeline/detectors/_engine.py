@@ -379,10 +379,18 @@ def process_block(x_ext: np.ndarray, ext_start: int, block_start: int, block_sto
     onsets = _onsets(d, peaks, plan.onset_span, onset_fraction)
     return BlockOutput(frame_median=median.astype(np.float64), frame_mad=mad.astype(np.float64),
                        frame_flat=flat,
-                       peak_abs=float(np.max(np.abs(x_ext[lo:hi]))) if hi > lo else 0.0,
+                       peak_abs=_peak_abs(x_ext[lo:hi]),
                        peaks=(peaks + ext_start).astype(np.int64),
                        onsets=(onsets + ext_start).astype(np.int64),
                        values=d[peaks].astype(np.float64))
+
+
+def _peak_abs(x: np.ndarray) -> float:
+    """``float(np.max(np.abs(x)))`` (0 when empty) without the array of |x|: the larger of
+    the maximum and minus the minimum (NaN if any is; ``abs`` makes a -0.0 one 0.0)."""
+    if x.size == 0:
+        return 0.0
+    return abs(max(float(x.max()), -float(x.min())))
 
 
 def block_spans(n_samples: int, plan: DetectorPlan) -> Iterator[tuple[int, int, int, int]]:
