@@ -719,13 +719,12 @@ def _merge(bursts: list[list[tuple[float, int]]], counted: list[str],
            ) -> tuple[list[list[tuple[float, int]]], list[str]]:
     """The bursts in time order, those that overlap merged (each slip once)."""
     merged: list[tuple[dict, str]] = []
-    order = sorted(range(len(bursts)), key=lambda n: min(t for t, _ in bursts[n]))
-    for n in order:
+    starts = [min(members)[0] for members in bursts]  # (t, c) pairs: the least t first
+    for n in sorted(range(len(bursts)), key=starts.__getitem__):
         members, flag = bursts[n], counted[n]
         # key a found slip by its candidate, an inferred one by its time
-        keyed = {(c if c >= 0 else ("inf", round(t, 6))): (t, c) for t, c in members}
-        t_lo = min(t for t, _ in members)
-        if merged and t_lo <= max(t for t, _ in merged[-1][0].values()):
+        keyed = {(m[1] if m[1] >= 0 else ("inf", round(m[0], 6))): m for m in members}
+        if merged and starts[n] <= max(merged[-1][0].values())[0]:
             prev, prev_flag = merged[-1]
             prev.update(keyed)
             merged[-1] = (prev, max(prev_flag, flag, key=_RANK.get))
