@@ -15,7 +15,8 @@ a change), a second process runs the same rounds importing vag from there
 to its own process's floor, and "this tree / baseline" is the median of the per-round
 quotients of the two detectors' CPU times.
 
-Usage: ``python benchmarks/bench_detect.py [--quick] [--baseline SRC]``.
+Usage: ``python benchmarks/bench_detect.py [--quick] [--rounds N] [--baseline SRC]`` (7
+rounds; ``--quick``: 20 s of signal, 3 rounds).
 """
 
 from __future__ import annotations
@@ -113,7 +114,8 @@ def serve(duration: float) -> int:
 def main(argv: list[str]) -> int:
     quick = "--quick" in argv
     duration = 20.0 if quick else 60.0
-    rounds = 3 if quick else 7
+    rounds = int(argv[argv.index("--rounds") + 1]) if "--rounds" in argv else (
+        3 if quick else 7)
     if "--serve" in argv:
         return serve(duration)
     baseline = argv[argv.index("--baseline") + 1] if "--baseline" in argv else None
