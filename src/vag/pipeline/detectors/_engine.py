@@ -379,10 +379,18 @@ def process_block(x_ext: np.ndarray, ext_start: int, block_start: int, block_sto
     onsets = _onsets(d, peaks, plan.onset_span, onset_fraction)
     return BlockOutput(frame_median=median.astype(np.float64), frame_mad=mad.astype(np.float64),
                        frame_flat=flat,
-                       peak_abs=float(np.max(np.abs(x_ext[lo:hi]))) if hi > lo else 0.0,
+                       peak_abs=_peak_abs(x_ext[lo:hi]),
                        peaks=(peaks + ext_start).astype(np.int64),
                        onsets=(onsets + ext_start).astype(np.int64),
                        values=d[peaks].astype(np.float64))
+
+
+def _peak_abs(x: np.ndarray) -> float:
+    """``float(np.max(np.abs(x)))`` (0 when empty) without the array of |x|: the larger of
+    the maximum and minus the minimum (NaN if any is; ``abs`` makes a -0.0 one 0.0)."""
+    if x.size == 0:
+        return 0.0
+    return abs(max(float(x.max()), -float(x.min())))
 
 
 def block_spans(n_samples: int, plan: DetectorPlan) -> Iterator[tuple[int, int, int, int]]:
@@ -501,7 +509,17 @@ def _busy_frames(c: Candidates, base: np.ndarray, sigma: np.ndarray,
     return np.cumsum(marks[:-1]) > 0
 
 
+def running_levels(c: Candidates, plan: DetectorPlan) -> tuple[np.ndarray, np.ndarray]:
+    """The plain running levels that `noise_levels` starts from: the running
+    `noise_quantile` over `noise_window_s` of the per-frame medians and of the MADs
+    (x 1.4826), digital silence left out (NaN where a window holds nothing else)."""
+    silent = _silent(c)
+    return (_noise_quantile(c.frame_median, silent, plan),
+            MAD_TO_SIGMA * _noise_quantile(c.frame_mad, silent, plan))
+
+
 def noise_levels(c: Candidates, plan: DetectorPlan, *, busy: np.ndarray | None = None,
+                 running: tuple[np.ndarray, np.ndarray] | None = None,
                  ) -> tuple[np.ndarray, np.ndarray]:
     """Noise baseline and robust standard deviation of `d`, per frame.
 
@@ -528,13 +546,13 @@ def noise_levels(c: Candidates, plan: DetectorPlan, *, busy: np.ndarray | None =
     the spread, neither triggers events nor hides them. Frames of digital silence (90 % of
     samples repeating exactly: the Hilbert transform leaks a faint copy of the neighbouring
     signal into them) are left out, and `finalize` takes no event from them; where nothing
-    else is left the levels are NaN.
+    else is left the levels are NaN. `running`: the `running_levels` of `c` when already
+    computed (they do not depend on `busy`).
     """
     if c.frame_median.size == 0:
         return c.frame_median.copy(), c.frame_mad.copy()
     silent = _silent(c)
-    run_base = _noise_quantile(c.frame_median, silent, plan)
-    run_sigma = MAD_TO_SIGMA * _noise_quantile(c.frame_mad, silent, plan)
+    run_base, run_sigma = running_levels(c, plan) if running is None else running
     undefined = np.isnan(run_base)
     base, sigma = run_base, run_sigma
     previous = None
