@@ -129,3 +129,55 @@ def test_a_chirp_with_a_missed_slip_before_its_last_one():
     assert chirps, "no chirp"
     t = np.array([m[0] for m in chirps[0]])
     np.testing.assert_allclose(t, slips[:4], atol=1e-9)  # ends at its fourth slip
+
+
+def _chirps_of(times, scores):
+    from vag.pipeline.detectors._chirp import chirp_trains
+
+    order = np.argsort(times)
+    return chirp_trains(times[order], scores[order], gate=4.0, min_period_s=0.004,
+                        slot_s=0.0015, slot_fraction=0.1)
+
+
+def _quiet_background(rng, n=140, duration_s=1.4):
+    """Candidates at 100 / s, all below the chirp gate (the knee at rest)."""
+    return np.sort(rng.uniform(0.0, duration_s, n)), rng.uniform(1.0, 4.5, n)
+
+
+def test_the_slot_after_a_missed_slip_is_wider():
+    """Seed 4004's weak 6-slip transient (``eval_detect.py --case drift-patchy --first-seed
+    4000``, the motion from 26.85 s; candidates as found there, relative to the first):
+    its fourth slip scores 3.8 (missed, inferred) and the fifth lies 1.0 ms from where the
+    phase fitted to the first three puts it, beyond the one-step slot (0.93 ms) but within
+    the slot predicted two steps ahead (sqrt(2) wider). Counted 0 of 6 before; now all 6,
+    the missed one inferred 0.4 ms from its break-away."""
+    bg_t, bg_s = _quiet_background(np.random.default_rng(5))
+    slips = 1.2 + np.array([0.0, 15.9, 28.3, 38.4, 47.1, 55.7]) * 1e-3
+    slip_scores = np.array([5.3, 5.3, 6.8, 3.8, 5.2, 7.5])
+    chirps = _chirps_of(np.concatenate((bg_t, slips)), np.concatenate((bg_s, slip_scores)))
+    assert len(chirps) == 1, chirps
+    t = np.array([m[0] for m in chirps[0]])
+    inferred = np.array([m[1] < 0 for m in chirps[0]])
+    assert t.size == 6 and inferred.tolist() == [False, False, False, True, False, False]
+    np.testing.assert_allclose(t[~inferred], slips[[0, 1, 2, 4, 5]], atol=1e-9)
+    assert abs(t[3] - slips[3]) < 1e-3
+
+
+@pytest.mark.parametrize("extra_ms", [[4.6, 16.5], [6.0, 16.8, 25.9]])
+def test_no_chirp_with_strong_peaks_between_its_slips(extra_ms):
+    """The chirp of `test_a_chirp_with_a_missed_slip_before_its_last_one` with two or three
+    candidates as strong as its slips between them: the knee sticks silently between two
+    slips, so those are another train's, and the shrinking sequence is every few slips of
+    it (on ``eval_real_background.py``'s constant-speed trains at 5 mm/s, gaps of 3, 3, 2.5
+    and 2 periods made such chirps: abvag33 at 0 dB one false event). Kept before, none
+    now; without the extra peaks it is kept (the test above)."""
+    rng = np.random.default_rng(5)
+    bg_t, bg_s = _quiet_background(rng)
+    slips = 1.2 + np.cumsum([0.0, 0.0119, 0.0098, 0.0084, 0.0077, 0.0072])
+    extra = 1.2 + np.array(extra_ms) * 1e-3
+    times = np.concatenate((bg_t, slips, extra))
+    scores = np.concatenate((bg_s, [5.8, 7.1, 6.4, 5.8, 3.0, 7.5], np.full(extra.size, 6.0)))
+    assert _chirps_of(times, scores) == []
+    clean = _chirps_of(np.concatenate((bg_t, slips)),
+                       np.concatenate((bg_s, [5.8, 7.1, 6.4, 5.8, 3.0, 7.5])))
+    assert len(clean) == 1

@@ -9,7 +9,8 @@ noise sds, below the event threshold) seeds no burst at all.
 Here the chirp is tracked by its own model: the slip rate rising linearly over the last
 few slips (a phase quadratic in time, the speed ramping up), so the next slip is predicted
 from the trend of the gaps, not from their median, and a missed slip is one predicted slot
-without a candidate (its slips are inferred there, as the period rules do). Tracking starts
+without a candidate (its slips are inferred there, as the period rules do; the slot after
+it, predicted two steps ahead, is sqrt(2) wider). Tracking starts
 from three candidates scoring above `CHIRP_GATE` whose second gap is shorter than the
 first, runs forward while the predicted slots hold candidates and stops where the period
 no longer shrinks (the plateau is the period rules'); it ends at a found slip that follows
@@ -21,6 +22,9 @@ is kept when
   on the velocity; an impact's echoes fade);
 - random candidates would rarely fill its slots (`MIN_SURPRISE`): their rate is that of
   candidates as strong as its weakest slip over the second before it (the knee at rest);
+- between its slips there are no more such candidates than that rate gives
+  (`MAX_CROWDING`): the knee sticks silently between two slips, so a chirp taken from
+  every second or third slip of a denser train is none;
 - and no burst or event lies in the `MIN_QUIET_S` before it (`chirp_slips_outside`).
 
 It then adds the slips that no burst has: before, between and after the bursts it meets.
@@ -65,6 +69,8 @@ MISSED_LEAD_S = 0.05
 #: A chirp is kept when random candidates at that rate would fill its slots with at most
 #: this chance, -log10.
 MIN_SURPRISE = 4.0
+#: ... and would put as many candidates between its slips with at least this chance.
+MAX_CROWDING = 0.01
 
 
 def _predict(t: np.ndarray, n: np.ndarray) -> float:
@@ -113,7 +119,9 @@ def _track(first: int, second: int, third: int, pt: np.ndarray, min_period_s: fl
         period = nxt - t[-1]
         if period < min_period_s or period > MAX_FIRST_GAP_S:
             break
-        tol = min(slot_s, slot_fraction * period)
+        # a slot predicted across a missed slip is predicted two steps ahead: its error
+        # adds up over both, so it is sqrt(2) wider (the slot's width enters the surprise)
+        tol = min(slot_s, slot_fraction * period) * np.sqrt(1 + misses)
         widths.append(2 * tol)
         kinds.append(False)
         lo, hi = np.searchsorted(pt, [nxt - tol, nxt + tol])
@@ -156,6 +164,21 @@ def _surprise(found: int, width_s: float, rate_hz: float) -> float:
     return float(-poisson.logsf(found - 2, rate_hz * width_s) / np.log(10))
 
 
+def _crowded(found: list[int], weakest: float, pt: np.ndarray, ps: np.ndarray,
+             rate_hz: float) -> bool:
+    """Whether more candidates than the background gives (`rate_hz`, at most
+    `MAX_CROWDING` chance) lie between a chirp's first and last found slip (indices
+    `found` into the candidates at `pt` s, scoring `ps`), as strong as its weakest.
+
+    A knee sticks silently between two slips, so inside a start transient there is only
+    background; candidates there as strong as its slips are another train's, whose slips
+    the chirp took every second or third of (a constant-speed train at 2, 2.5 and 3 times
+    its period looks like a shrinking one)."""
+    a, b = found[0], found[-1]
+    others = int(np.count_nonzero(ps[a + 1:b] >= weakest)) - (len(found) - 2)
+    return others > 0 and bool(poisson.sf(others - 1, rate_hz * (pt[b] - pt[a])) < MAX_CROWDING)
+
+
 def chirp_trains(times: np.ndarray, scores: np.ndarray, *, gate: float, min_period_s: float,
                  slot_s: float, slot_fraction: float, busy_s: np.ndarray | None = None
                  ) -> list[list[tuple[float, int]]]:
@@ -169,7 +192,7 @@ def chirp_trains(times: np.ndarray, scores: np.ndarray, *, gate: float, min_peri
     these times in the `MIN_QUIET_S` before it (but for the last `MISSED_LEAD_S`), as
     `chirp_slips_outside` would drop it: inside a long train no seed is tried at all."""
     pool = np.flatnonzero(scores > max(CHIRP_GATE, gate))
-    pt = times[pool]
+    pt, ps = times[pool], scores[pool]
     if busy_s is not None and pt.size:
         a, b = np.searchsorted(busy_s, [pt - MIN_QUIET_S, pt - MISSED_LEAD_S])
         seeds = np.flatnonzero(b <= a)
@@ -200,13 +223,15 @@ def chirp_trains(times: np.ndarray, scores: np.ndarray, *, gate: float, min_peri
                 ft = pt[found]
                 if ft[-1] - ft[-2] > MAX_END_RATIO * (ft[1] - ft[0]):
                     continue  # the period must shrink
-                level = scores[pool[found]]
+                level = ps[found]
                 weakest = float(np.min(level))
                 if np.max(level) > MAX_SCORE_SPREAD * weakest:
                     continue  # slips of one size (an impact's echoes fade)
                 # random candidates as strong as the chirp's weakest found slip
                 n_bg = before.size - np.searchsorted(before, weakest)
                 rate = (n_bg + 1) / quiet_s
+                if _crowded(found, weakest, pt, ps, rate):
+                    continue  # every few slips of a denser train (an alias), no chirp
                 sur = _surprise(len(found), width, rate)
                 if best is None or sur > best[0]:
                     best = (sur, found, inferred)
