@@ -17,7 +17,7 @@ true motions (``/truth``; so segmentation errors do not enter: the end-to-end te
 Usage::
 
     python benchmarks/eval_detect.py [--quick] [--method envelope|matched] [--set KEY=VALUE]
-        [--drift F] [--patchy] [--case drift-patchy [--sessions N]]
+        [--drift F] [--patchy] [--case drift-patchy [--sessions N] [--first-seed S] [--debug]]
 
 ``--set`` overrides a config key (e.g. ``--set detect.threshold_sigma=6``; ``simulate.*``
 keys change the simulated sessions). ``--drift F`` sets the rig gain's slow drift to at
@@ -26,7 +26,8 @@ patchy friction (`vag.simulate.friction.FrictionPatches` with its defaults). ``-
 drift-patchy`` runs only the hard case of issue 13: 20 kHz, 6 dB SNR, gain drifting by
 +-60 % (or ``--drift``), patchy friction, N sessions (default 10, 2 motion pairs each)
 of subjects aged 22-80, and prints the share of motions counted within max(3, 5 %) and
-each motion outside it (seed, start, slips of trains, count).
+each motion outside it (seed, start, slips of trains, count; with ``--debug`` also its
+bursts, the runs of slips it missed and its false events, to study it).
 """
 
 from __future__ import annotations
@@ -60,7 +61,35 @@ def nearest_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.minimum(left, right)
 
 
-def evaluate(path: Path, config, method: str) -> dict:
+def motion_dump(ev, slips: np.ndarray, in_train: np.ndarray, start: float, end: float,
+                min_run: int = 5) -> list[str]:
+    """Lines that show why a motion's count is off: its bursts (span, events, inferred,
+    counted_by), the runs of >= `min_run` slips of trains that no burst event is within
+    2 ms of (start, slips, median gap) and the burst events 2 ms from every true slip."""
+    b = ev.bursts
+    by = b.counted_by or ("events",) * b.start_s.size
+    n_inf = b.n_inferred if b.n_inferred is not None else np.zeros(b.start_s.size, int)
+    lines = [f"    burst {k}: {b.start_s[k]:.3f}-{b.end_s[k]:.3f} s, {b.n_events[k]} events "
+             f"({n_inf[k]} inferred), {by[k]}"
+             for k in np.flatnonzero((b.end_s >= start) & (b.start_s <= end))]
+    found = np.sort(ev.times_s[ev.in_burst])
+    st = slips[in_train & (slips >= start) & (slips <= end)]
+    missed = nearest_distance(st, found) > TOLERANCE_S
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], missed.astype(int), [0]))))
+    for a, z in zip(edges[::2], edges[1::2], strict=True):
+        if z - a >= min_run:
+            lines.append(f"    missed {z - a} slips from {st[a]:.3f} s, gaps "
+                         f"{np.median(np.diff(st[a:z])) * 1e3:.1f} ms")
+    mine = found[(found >= start) & (found <= end)]
+    false = mine[nearest_distance(mine, slips) > TOLERANCE_S]
+    if false.size:
+        lines.append(f"    {false.size} burst events off every slip, from "
+                     f"{', '.join(f'{x:.3f}' for x in false[:6])} s")
+    lines.append(f"    {int(missed.sum())} of {st.size} slips of trains missed")
+    return lines
+
+
+def evaluate(path: Path, config, method: str, debug: bool = False) -> dict:
     det = config.detect
     with read_session(path) as s:
         truth = read_truth(s)
@@ -103,6 +132,8 @@ def evaluate(path: Path, config, method: str) -> dict:
         # per motion outside the target against the slips of trains: (start s, truth, count)
         "worst_trains": [(round(float(a), 2), int(t), int(n)) for a, t, n, o in zip(
             starts, train_n, counts.n_cycles, ok_trains, strict=True) if not o],
+        "dumps": [motion_dump(ev, slips, in_train, a, b) if debug else [] for a, b, o in zip(
+            starts, ends, ok_trains, strict=True) if not o],
         "clicks_in_bursts": int(np.sum(nearest_distance(
             np.asarray(truth.get("click_times_s", np.zeros(0)), float), found) <= 0.001)),
     }
@@ -129,7 +160,8 @@ def report(label: str, rows: list[dict]) -> None:
 
 
 def drift_patchy(config, method: str, n_sessions: int, patches: FrictionPatches | None,
-                 drift: float = 0.6, first_seed: int = 2000) -> list[dict]:
+                 drift: float = 0.6, first_seed: int = 2000, debug: bool = False,
+                 ) -> list[dict]:
     """The hard case: 20 kHz, 6 dB, gain drift +-60 %, patchy friction; one row per session."""
     config = config.replace("simulate", gain_drift_fraction=drift)
     rows = []
@@ -141,7 +173,7 @@ def drift_patchy(config, method: str, n_sessions: int, patches: FrictionPatches 
             simulate_session(path, subject=subject, config=config, seed=seed,
                              n_motion_pairs=2, mic_rate_hz=20e3, snr_db=6.0,
                              friction_patches=patches)
-            rows.append(evaluate(path, config, method) | {"seed": seed})
+            rows.append(evaluate(path, config, method, debug) | {"seed": seed})
             path.unlink()
     return rows
 
@@ -158,6 +190,9 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--first-seed", type=int, default=2000,
                         help="drift-patchy: seed of the first session (2000: the tuned set; "
                              "others are sessions the detector was not tuned on)")
+    parser.add_argument("--debug", action="store_true",
+                        help="drift-patchy: per motion outside the target, its bursts, "
+                             "missed runs of slips and false events")
     args = parser.parse_args(argv)
     config = load_config(None, args.overrides)
     if args.drift is not None:
@@ -168,12 +203,13 @@ def main(argv: list[str]) -> int:
         print(f"method {method}; 20 kHz, 6 dB, gain drift {args.drift or 0.6:g}, {patches}; "
               f"{args.sessions} sessions of 2 motion pairs; overrides {args.overrides}")
         rows = drift_patchy(config, method, args.sessions, patches,
-                            0.6 if args.drift is None else args.drift, args.first_seed)
+                            0.6 if args.drift is None else args.drift, args.first_seed,
+                            args.debug)
         report(f"drift {args.drift or 0.6:g}, patchy, 6 dB, seeds {args.first_seed}+", rows)
         for r in rows:  # each motion outside the target, to study one by one
-            for start, truth, count in r["worst_trains"]:
+            for (start, truth, count), dump in zip(r["worst_trains"], r["dumps"], strict=True):
                 print(f"  seed {r['seed']}, motion from {start} s: slips of trains {truth}, "
-                      f"counted {count}")
+                      f"counted {count}", *dump, sep="\n")
         return 0
     ages = [25.0, 45.0, 65.0] if args.quick else [22.0, 35.0, 50.0, 65.0, 80.0]
     pairs = 2
