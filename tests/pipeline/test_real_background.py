@@ -294,3 +294,58 @@ def test_fitted_grid_numbers_the_slips_and_checks_an_octave_below():
     assert _fitted_grid(t2, np.array([]), rules)[0] == pytest.approx(0.018)
     odd = 1.0 + np.arange(1, 19, 2) * 0.009
     assert _fitted_grid(t2, odd, rules)[0] == pytest.approx(0.009)
+
+
+# Runs of benchmarks/eval_real_background.py (`--seed 1` and `--seed 2`) in which two
+# background peaks of the recording (a transient and its echo, 11-14 noise sds) sat
+# between two slips of a regular train, each no whole number of periods from them while the
+# stretch across them is one period: 2 false events before, none with
+# `periodic._off_grid_runs` (the one-slip rule, `_on_grid`, takes only one such peak).
+OFF_GRID_PAIRS = [("novag44", 1.5, 0.8176293687564897, 12.0),
+                  ("novag30", 2.5, 1.2845067178505096, 6.0)]
+
+
+@pytest.mark.parametrize(("name", "velocity_mm_s", "start_s", "snr_db"), OFF_GRID_PAIRS)
+def test_two_peaks_between_two_slips_are_no_slips_of_the_train(name, velocity_mm_s, start_s,
+                                                               snr_db):
+    false, ev, inj = _injected_run(name, velocity_mm_s, start_s, snr_db)
+    truth = inj.breakaway_s
+    assert int(false.sum()) == 0, ev.times_s[false]
+    found = ev.times_s[ev.in_burst & ~ev.inferred]
+    assert near(truth, found).mean() >= 0.98
+    span = ev.in_burst & (ev.times_s >= inj.start_s - 0.01) & (ev.times_s <= inj.end_s + 0.01)
+    assert abs(int(span.sum()) - truth.size) <= max(3, 0.05 * truth.size)
+
+
+def test_off_grid_runs_puts_the_grid_back_across_missed_slips():
+    from vag.pipeline.detectors.periodic import PeriodRules, _off_grid_runs
+
+    rules = PeriodRules(gate=4.0, edge_gate=4.0, max_gap_s=0.25, min_events=3,
+                        max_irregularity=0.5, period_tolerance=0.1, slot_tolerance_s=0.0015,
+                        max_missed=7, max_edge_missed=0, min_periodic_fraction=0.5,
+                        min_found_fraction=0.5, min_period_s=0.004, periodicity_gate=5.5,
+                        periodicity_window_s=0.25, periodicity_min_events=12,
+                        periodicity_min_fraction=0.6)
+    period = 0.00876
+    slips = 1.0 + period * np.arange(30)
+    # slips 11-13 missed, a click and its echo at 1.4 and 2.6 periods after slip 10
+    clicks = slips[10] + period * np.array([1.45, 2.55])
+    times = np.sort(np.concatenate((np.delete(slips, [11, 12, 13]), clicks)))
+    scores = np.full(times.size, 10.0)
+    members = [(float(t), n) for n, t in enumerate(times)]
+    # the slots within 4 ms of a click are masked (no weaker peak can show there); slip
+    # 12's slot, 4.8 ms from both, is not: without a gated candidate there the stretch is
+    # left as it is
+    weak = np.flatnonzero(scores > rules.gate)
+    assert _off_grid_runs(members, times, weak, scores, rules) == members
+    # with a weaker peak in that slot, the clicks leave and the four periods hold 3 slips
+    times2 = np.sort(np.append(times, slips[12] + 0.0002))
+    scores2 = np.where(np.isin(times2, slips[12] + 0.0002), 5.0, 10.0)
+    members2 = [(float(t), n) for n, t in enumerate(times2) if t != slips[12] + 0.0002]
+    out = _off_grid_runs(members2, times2, np.flatnonzero(scores2 > rules.gate), scores2,
+                         rules)
+    t_out = np.array([m[0] for m in out])
+    assert not np.any(np.isin(clicks, t_out))
+    assert t_out.size == slips.size
+    assert np.abs(t_out - slips).max() <= 0.0005
+    assert sum(m[1] < 0 for m in out) == 2  # slips 11 and 13 inferred, 12 found

@@ -29,11 +29,11 @@ detection function with its score: peak minus noise baseline, in robust noise sc
    autocorrelation of the peaks scoring above ``periodicity_gate_sigma`` finds stretches
    with a period most peaks share (`_periodicity_bursts`); their slips are the peaks on
    that grid with the empty slots filled as in 4, so the count integrates the slip rate;
-7. *clean-up* (`_tidy`): found slips off a burst's grid leave it (`_on_grid`), a burst
-   counted by its period is cut where it loses the period (`_split_off_period`), each run
-   of inferred slips is checked against one phase fitted over the found slips around it
-   (`_refit_inferred`, `_fitted_grid`), and its ends are trimmed to found slips not beyond
-   a run of inferred ones (`_trim`);
+7. *clean-up* (`_tidy`): found slips off a burst's grid leave it (`_on_grid`,
+   `_off_grid_runs`), a burst counted by its period is cut where it loses the period
+   (`_split_off_period`), each run of inferred slips is checked against one phase fitted
+   over the found slips around it (`_refit_inferred`, `_fitted_grid`), and its ends are
+   trimmed to found slips not beyond a run of inferred ones (`_trim`);
 8. consecutive bursts of one period at most ``max_missed_slips`` + 1 periods apart are
    joined, keeping the phase (`_join`, `_whole_periods`; each end's period fitted over its
    found slips), a short piece off the phase right next to a long train is dropped
@@ -381,7 +381,7 @@ def _tidy(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.n
     kinds: list[str] = []
     weak_s = times[weak]
     for members, kind in zip(bursts, counted, strict=True):
-        members = _on_grid(members, rules)
+        members = _off_grid_runs(_on_grid(members, rules), times, weak, scores, rules)
         pieces = _split_off_period(members, rules) if split and kind != "events" else [members]
         pieces = [q for piece in pieces
                   for q in _refit_inferred(piece, times, weak, weak_s, scores, rules)]
@@ -525,6 +525,67 @@ def _on_grid(members: list[tuple[float, int]], rules: PeriodRules) -> list[tuple
         gone = set(drop.tolist())
         members = [m for n, m in enumerate(members) if n not in gone]
     return members
+
+
+def _off_grid_runs(members: list[tuple[float, int]], times: np.ndarray, weak: np.ndarray,
+                   scores: np.ndarray, rules: PeriodRules) -> list[tuple[float, int]]:
+    """`members` (sorted) with the slips that break an otherwise whole stretch of the grid
+    re-filled: a stretch of two or three gaps whose first and last are no whole number of
+    local periods (off by more than `OFF_GRID`), between gaps that are (within
+    ``period_tolerance``), and whose sum is k whole periods (within `OFF_GRID`: the local
+    period's error adds up over k). The train's grid holds on either side and across the
+    stretch, so the one or two slips inside it are off the grid (a background transient
+    and its echo between two slips of a train: novag44 and novag30 of the real-background
+    benchmark, 11-14 noise sds, 5-6 ms from the slips), and the stretch holds k - 1 slips
+    (`_fill`). `_on_grid` takes one such slip within one period's gap; this one also two,
+    and those across missed slips, where the missed slots that the slips taken out do not
+    mask hold weaker peaks as a burst's must (``min_found_fraction``). Only inside the
+    train (whole gaps on both sides): at a motion's speed ramps, its ends, the gaps
+    stretch to 1.5-2.5 local periods one after another, and a longer run of off gaps is a
+    change of period, not a click."""
+    if len(members) < 5:
+        return members
+    t = np.array([m[0] for m in members])
+    gaps = np.diff(t)
+    period = local_periods(gaps, rules)
+    with np.errstate(invalid="ignore"):
+        r = np.nan_to_num(gaps / period, nan=-1.0)
+    k = np.rint(r)
+    whole = (k >= 1) & (np.abs(r - k) <= rules.period_tolerance)
+    off = (r > 0) & ((k < 1) | (np.abs(r - k) > OFF_GRID))
+    cum = np.concatenate(([0.0], np.cumsum(gaps)))
+    found_cum = np.concatenate(([0], np.cumsum([m[1] >= 0 for m in members])))
+    spans: list[tuple[int, int, int]] = []  # (first gap, last gap + 1, whole periods)
+    for size in (2, 3):  # every stretch of that many gaps at once
+        a = np.arange(1, gaps.size - size)
+        b = a + size
+        p = np.sqrt(period[a - 1] * period[b])
+        ratio = (cum[b] - cum[a]) / p
+        n = np.rint(np.nan_to_num(ratio, nan=0.0))
+        # every slip inside found (inferred ones are `_refit_inferred`'s to check)
+        inner = found_cum[b] - found_cum[a + 1] == size - 1
+        ok = (inner & off[a] & off[b - 1] & whole[a - 1] & whole[b] & (n >= 1)
+              & (n <= rules.max_missed + 1) & (np.abs(ratio - n) <= OFF_GRID))
+        spans += zip(a[ok].tolist(), b[ok].tolist(), n[ok].astype(int).tolist(), strict=True)
+    if not spans:
+        return members
+    out: list[tuple[float, int]] = []
+    last = 0
+    for a, b, n in sorted(spans):
+        if a < last:
+            continue  # overlaps the stretch before
+        fill = _fill(t[a], t[b], n, times, weak, scores, rules)
+        # the evidence for the grid (as for any burst's missed slips): weaker peaks in its
+        # slots, but only in those the slips taken out do not mask (a candidate is the
+        # largest peak within `min_period_s`, ``min_separation_ms``, of it)
+        ft = np.array([m[0] for m in fill])
+        c = np.array([m[1] for m in fill])
+        seen = np.abs(ft[:, None] - t[None, a + 1:b]).min(axis=1) > rules.min_period_s
+        if np.sum(c[seen] >= 0) < rules.min_found_fraction * np.sum(seen):
+            continue  # random events across a gap that happens to be whole
+        out += members[last:a + 1] + fill
+        last = b
+    return out + members[last:]
 
 
 def _whole_periods(gap: float, p0: float, p1: float, rules: PeriodRules) -> int:
