@@ -349,3 +349,20 @@ def test_off_grid_runs_puts_the_grid_back_across_missed_slips():
     assert t_out.size == slips.size
     assert np.abs(t_out - slips).max() <= 0.0005
     assert sum(m[1] < 0 for m in out) == 2  # slips 11 and 13 inferred, 12 found
+
+
+# A run of benchmarks/eval_real_background.py (`--seed 2`; 2 false events at every SNR
+# before): the recording's own event (31 noise sds) 92 ms before a strong train (60 sds)
+# joins its run of events; the slots of that 8-period gap held two gated background peaks
+# (6.3 and 4.1 sds) but too few for a train (`min_found_fraction`), and the run, counted by
+# its events, kept them. Now only gated peaks as strong as the train's slips can be
+# (`periodic._edge_floor`) stay there.
+@pytest.mark.parametrize("snr_db", [12.0, 3.0])
+def test_weak_peaks_in_the_empty_slots_of_a_regular_run_are_no_slips(snr_db):
+    false, ev, inj = _injected_run("novag15", 2.5, 1.3087849717741527, snr_db)
+    truth = inj.breakaway_s
+    assert int(false.sum()) == 0, ev.times_s[false]
+    found = ev.times_s[ev.in_burst & ~ev.inferred]
+    assert near(truth, found).mean() >= 0.99
+    span = ev.in_burst & (ev.times_s >= inj.start_s - 0.01) & (ev.times_s <= inj.end_s + 0.01)
+    assert abs(int(span.sum()) - truth.size) <= max(3, 0.05 * truth.size)

@@ -767,8 +767,12 @@ def _burst(rt: np.ndarray, idx: np.ndarray, k: np.ndarray, fits: np.ndarray,
     if found < rules.min_found_fraction * len(slots):
         if not regular:
             return [], False
-        # a regular run whose gaps hold no weaker peaks: counted by its events, as is
-        members = [m for m in members if m[1] >= 0]
+        # a regular run whose gaps hold no weaker peaks: counted by its events, as is, and
+        # of the gated peaks in its slots only those as strong as the train's slips can be
+        # (`_edge_floor`, as beyond its edges: where the slots show no train, the weak
+        # peaks in them are the background's)
+        floor = _edge_floor(scores, idx.tolist())
+        members = [m for m in members if m[1] >= 0 and (m in events or scores[m[1]] >= floor)]
         slots = []
     return members, (not regular) or bool(slots)
 
