@@ -381,7 +381,8 @@ def _tidy(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.n
     kinds: list[str] = []
     weak_s = times[weak]
     for members, kind in zip(bursts, counted, strict=True):
-        members = _off_grid_runs(_on_grid(members, rules), times, weak, scores, rules)
+        members, period = _on_grid(members, rules)
+        members = _off_grid_runs(members, times, weak, scores, rules, period=period)
         pieces = _split_off_period(members, rules) if split and kind != "events" else [members]
         pieces = [q for piece in pieces
                   for q in _refit_inferred(piece, times, weak, weak_s, scores, rules)]
@@ -499,14 +500,16 @@ def _edge_floor(scores: np.ndarray, found: list[int]) -> float:
     return EDGE_SCORE_FRACTION * float(np.median(scores[found])) if found else -np.inf
 
 
-def _on_grid(members: list[tuple[float, int]], rules: PeriodRules) -> list[tuple[float, int]]:
+def _on_grid(members: list[tuple[float, int]], rules: PeriodRules,
+             ) -> tuple[list[tuple[float, int]], np.ndarray | None]:
     """`members` (sorted) without the found slips off the train's grid (`OFF_GRID`): an
     inner slip whose gaps to its neighbours are both no whole number of local periods
-    while together they are one period (a click or a background peak inside the train)."""
+    while together they are one period (a click or a background peak inside the train);
+    and the local periods of their gaps (`local_periods`; None where not computed)."""
     members = sorted(members)
     for _ in range(3):  # a removal can put a neighbour back on the grid; rarely more
         if len(members) < 3:
-            return members
+            return members, None
         t = np.array([m[0] for m in members])
         gaps = np.diff(t)
         period = local_periods(gaps, rules)
@@ -520,15 +523,16 @@ def _on_grid(members: list[tuple[float, int]], rules: PeriodRules) -> list[tuple
         found = np.array([m[1] >= 0 for m in members[1:-1]])
         drop = np.flatnonzero(found & off(a) & off(b) & whole & np.isfinite(p)) + 1
         if drop.size == 0:
-            return members
+            return members, period
         drop = drop[np.concatenate(([True], np.diff(drop) > 1))]  # not two neighbours at once
         gone = set(drop.tolist())
         members = [m for n, m in enumerate(members) if n not in gone]
-    return members
+    return members, None
 
 
 def _off_grid_runs(members: list[tuple[float, int]], times: np.ndarray, weak: np.ndarray,
-                   scores: np.ndarray, rules: PeriodRules) -> list[tuple[float, int]]:
+                   scores: np.ndarray, rules: PeriodRules, *, period: np.ndarray | None = None,
+                   ) -> list[tuple[float, int]]:
     """`members` (sorted) with the slips that break an otherwise whole stretch of the grid
     re-filled: a stretch of two or three gaps whose first and last are no whole number of
     local periods (off by more than `OFF_GRID`), between gaps that are (within
@@ -542,19 +546,24 @@ def _off_grid_runs(members: list[tuple[float, int]], times: np.ndarray, weak: np
     mask hold weaker peaks as a burst's must (``min_found_fraction``). Only inside the
     train (whole gaps on both sides): at a motion's speed ramps, its ends, the gaps
     stretch to 1.5-2.5 local periods one after another, and a longer run of off gaps is a
-    change of period, not a click."""
+    change of period, not a click. `period`: the local periods of the gaps where known
+    (`_on_grid`'s)."""
     if len(members) < 5:
         return members
-    t = np.array([m[0] for m in members])
+    t = np.fromiter((m[0] for m in members), dtype=float, count=len(members))
     gaps = np.diff(t)
-    period = local_periods(gaps, rules)
+    if period is None:
+        period = local_periods(gaps, rules)
     with np.errstate(invalid="ignore"):
         r = np.nan_to_num(gaps / period, nan=-1.0)
     k = np.rint(r)
     whole = (k >= 1) & (np.abs(r - k) <= rules.period_tolerance)
     off = (r > 0) & ((k < 1) | (np.abs(r - k) > OFF_GRID))
+    if np.count_nonzero(off[1:-1]) < 2:  # the commonest case: no stretch to look at
+        return members
     cum = np.concatenate(([0.0], np.cumsum(gaps)))
-    found_cum = np.concatenate(([0], np.cumsum([m[1] >= 0 for m in members])))
+    found_cum = np.concatenate(([0], np.cumsum(np.fromiter(
+        (m[1] >= 0 for m in members), dtype=bool, count=len(members)))))
     spans: list[tuple[int, int, int]] = []  # (first gap, last gap + 1, whole periods)
     for size in (2, 3):  # every stretch of that many gaps at once
         a = np.arange(1, gaps.size - size)
