@@ -270,15 +270,22 @@ def test_slips_are_not_inferred_off_the_trains_phase(name, velocity_mm_s, start_
     assert near(truth, np.sort(ev.times_s[ev.in_burst])).mean() >= recall - 0.001
 
 
-def test_fitted_grid_numbers_the_slips_and_checks_an_octave_below():
-    from vag.pipeline.detectors.periodic import PeriodRules, _fitted_grid
+def _rules():
+    """The period rules of the shipped [detect] defaults at 2 kHz, for the unit tests."""
+    from vag.pipeline.detectors.periodic import PeriodRules
 
-    rules = PeriodRules(gate=4.0, edge_gate=4.0, max_gap_s=0.25, min_events=3,
-                        max_irregularity=0.5, period_tolerance=0.1, slot_tolerance_s=0.0015,
-                        max_missed=7, max_edge_missed=0, min_periodic_fraction=0.5,
-                        min_found_fraction=0.5, min_period_s=0.004, periodicity_gate=5.5,
-                        periodicity_window_s=0.25, periodicity_min_events=12,
-                        periodicity_min_fraction=0.6)
+    return PeriodRules(gate=4.0, edge_gate=4.0, max_gap_s=0.25, min_events=3,
+                       max_irregularity=0.5, period_tolerance=0.1, slot_tolerance_s=0.0015,
+                       max_missed=7, max_edge_missed=0, min_periodic_fraction=0.5,
+                       min_found_fraction=0.5, min_period_s=0.004, periodicity_gate=5.5,
+                       periodicity_window_s=0.25, periodicity_min_events=12,
+                       periodicity_min_fraction=0.6)
+
+
+def test_fitted_grid_numbers_the_slips_and_checks_an_octave_below():
+    from vag.pipeline.detectors.periodic import _fitted_grid
+
+    rules = _rules()
     rng = np.random.default_rng(2)
     period = 0.00692
     n = np.array([0, 1, 4, 5, 7, 8, 13, 14, 15, 26])  # missed slips: gaps of 1-11 periods
@@ -308,24 +315,24 @@ OFF_GRID_PAIRS = [("novag44", 1.5, 0.8176293687564897, 12.0),
 @pytest.mark.parametrize(("name", "velocity_mm_s", "start_s", "snr_db"), OFF_GRID_PAIRS)
 def test_two_peaks_between_two_slips_are_no_slips_of_the_train(name, velocity_mm_s, start_s,
                                                                snr_db):
-    false, ev, inj = _injected_run(name, velocity_mm_s, start_s, snr_db)
+    _assert_no_false_event(*_injected_run(name, velocity_mm_s, start_s, snr_db), recall=0.98)
+
+
+def _assert_no_false_event(false, ev, inj, *, recall: float) -> None:
+    """No false event in an injected run, the train found (`recall`) and counted within
+    max(3, 5 %)."""
     truth = inj.breakaway_s
     assert int(false.sum()) == 0, ev.times_s[false]
     found = ev.times_s[ev.in_burst & ~ev.inferred]
-    assert near(truth, found).mean() >= 0.98
+    assert near(truth, found).mean() >= recall
     span = ev.in_burst & (ev.times_s >= inj.start_s - 0.01) & (ev.times_s <= inj.end_s + 0.01)
     assert abs(int(span.sum()) - truth.size) <= max(3, 0.05 * truth.size)
 
 
 def test_off_grid_runs_puts_the_grid_back_across_missed_slips():
-    from vag.pipeline.detectors.periodic import PeriodRules, _off_grid_runs
+    from vag.pipeline.detectors.periodic import _off_grid_runs
 
-    rules = PeriodRules(gate=4.0, edge_gate=4.0, max_gap_s=0.25, min_events=3,
-                        max_irregularity=0.5, period_tolerance=0.1, slot_tolerance_s=0.0015,
-                        max_missed=7, max_edge_missed=0, min_periodic_fraction=0.5,
-                        min_found_fraction=0.5, min_period_s=0.004, periodicity_gate=5.5,
-                        periodicity_window_s=0.25, periodicity_min_events=12,
-                        periodicity_min_fraction=0.6)
+    rules = _rules()
     period = 0.00876
     slips = 1.0 + period * np.arange(30)
     # slips 11-13 missed, a click and its echo at 1.4 and 2.6 periods after slip 10
@@ -359,10 +366,5 @@ def test_off_grid_runs_puts_the_grid_back_across_missed_slips():
 # (`periodic._edge_floor`) stay there.
 @pytest.mark.parametrize("snr_db", [12.0, 3.0])
 def test_weak_peaks_in_the_empty_slots_of_a_regular_run_are_no_slips(snr_db):
-    false, ev, inj = _injected_run("novag15", 2.5, 1.3087849717741527, snr_db)
-    truth = inj.breakaway_s
-    assert int(false.sum()) == 0, ev.times_s[false]
-    found = ev.times_s[ev.in_burst & ~ev.inferred]
-    assert near(truth, found).mean() >= 0.99
-    span = ev.in_burst & (ev.times_s >= inj.start_s - 0.01) & (ev.times_s <= inj.end_s + 0.01)
-    assert abs(int(span.sum()) - truth.size) <= max(3, 0.05 * truth.size)
+    _assert_no_false_event(*_injected_run("novag15", 2.5, 1.3087849717741527, snr_db),
+                           recall=0.99)
