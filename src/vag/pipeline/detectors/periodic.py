@@ -781,7 +781,8 @@ def _burst(rt: np.ndarray, idx: np.ndarray, k: np.ndarray, fits: np.ndarray,
         # (`_edge_floor`, as beyond its edges: where the slots show no train, the weak
         # peaks in them are the background's)
         floor = _edge_floor(scores, idx.tolist())
-        members = [m for m in members if m[1] >= 0 and (m in events or scores[m[1]] >= floor)]
+        own = set(events)  # (a set: a run holds up to thousands of events)
+        members = [m for m in members if m[1] >= 0 and (m in own or scores[m[1]] >= floor)]
         slots = []
     return members, (not regular) or bool(slots)
 
