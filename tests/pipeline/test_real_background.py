@@ -271,15 +271,10 @@ def test_slips_are_not_inferred_off_the_trains_phase(name, velocity_mm_s, start_
 
 
 def _rules():
-    """The period rules of the shipped [detect] defaults at 2 kHz, for the unit tests."""
-    from vag.pipeline.detectors.periodic import PeriodRules
+    """The period rules of the shipped [detect] defaults, as detection builds them."""
+    from vag.pipeline.detect import _period_rules, _resolve
 
-    return PeriodRules(gate=4.0, edge_gate=4.0, max_gap_s=0.25, min_events=3,
-                       max_irregularity=0.5, period_tolerance=0.1, slot_tolerance_s=0.0015,
-                       max_missed=7, max_edge_missed=0, min_periodic_fraction=0.5,
-                       min_found_fraction=0.5, min_period_s=0.004, periodicity_gate=5.5,
-                       periodicity_window_s=0.25, periodicity_min_events=12,
-                       periodicity_min_fraction=0.6)
+    return _period_rules(_resolve("envelope", {}))
 
 
 def test_fitted_grid_numbers_the_slips_and_checks_an_octave_below():
