@@ -1,8 +1,13 @@
 """`running_quantile` and `running_median` equal pandas' centred rolling ones, bit for bit,
-and so does the loop they replaced (`running_quantile_loop`, `running_median_loop`): the
-tests of pandas run for both, and random inputs compare the two."""
+and so does the loop they replaced (`running_quantile_loop`, `running_median_loop`, kept
+here as the reference): the tests of pandas run for both, and random inputs compare the
+two."""
 
 from __future__ import annotations
+
+import math
+from bisect import bisect_left, insort
+from collections.abc import Callable
 
 import numpy as np
 import pandas as pd
@@ -11,12 +16,68 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vag.pipeline.detectors._running import (
+    _check,
     _WaveletMatrix,
     running_median,
-    running_median_loop,
     running_quantile,
-    running_quantile_loop,
 )
+
+
+def running_quantile_loop(values: np.ndarray, window: int, quantile: float, *,
+                          min_periods: int = 1) -> np.ndarray:
+    """`running_quantile` by a loop over the windows, each one's values kept sorted as it
+    slides (the reference)."""
+    if not 0.0 <= quantile <= 1.0:
+        raise ValueError(f"quantile must be in [0, 1], not {quantile}")
+
+    def pick(live: list[float]) -> float:
+        count = len(live)
+        if count == 1:
+            return live[0]
+        position = quantile * (count - 1)
+        k = int(position)
+        if position == k:
+            return live[k]
+        low, high = live[k], live[k + 1]
+        return low + (high - low) * (position - k)
+
+    return _running(values, window, min_periods, pick)
+
+
+def running_median_loop(values: np.ndarray, window: int, *, min_periods: int = 1
+                        ) -> np.ndarray:
+    """`running_median` by a loop over the windows (the reference)."""
+
+    def pick(live: list[float]) -> float:
+        middle = len(live) // 2
+        return live[middle] if len(live) % 2 else (live[middle - 1] + live[middle]) / 2
+
+    return _running(values, window, min_periods, pick)
+
+
+def _running(values: np.ndarray, window: int, min_periods: int,
+             pick: Callable[[list[float]], float]) -> np.ndarray:
+    """`pick` of each centred window's values, sorted (NaN left out)."""
+    _check(window, min_periods)
+    vals = np.asarray(values, dtype=np.float64).tolist()
+    n = len(vals)
+    out = [math.nan] * n
+    offset = (window - 1) // 2  # sample i's window: vals[i + offset + 1 - window : i + offset + 1]
+    live = sorted(v for v in vals[:offset] if v == v)  # its values, sorted; NaN left out
+    for i in range(n):
+        enter = i + offset  # one value enters the window and one leaves it, when they exist
+        if enter < n:
+            v = vals[enter]
+            if v == v:  # not NaN
+                insort(live, v)
+        if enter >= window:
+            v = vals[enter - window]
+            if v == v:
+                del live[bisect_left(live, v)]
+        if live and len(live) >= min_periods:
+            out[i] = pick(live)
+    return np.array(out, dtype=np.float64)
+
 
 #: The selection by a wavelet matrix, and the loop that is its reference.
 QUANTILES = [running_quantile, running_quantile_loop]
