@@ -32,6 +32,8 @@ It then adds the slips that no burst has: before, between and after the bursts i
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 from scipy.stats import poisson
 
@@ -199,22 +201,10 @@ def chirp_trains(times: np.ndarray, scores: np.ndarray, *, gate: float, min_peri
     else:
         seeds = np.arange(pt.size)
     found_all: list[tuple[float, list[int], list[float]]] = []
-    for i in seeds.tolist():
-        # the background before a start transient: the knee at rest
-        lo = max(pt[i] - QUIET_WINDOW_S, float(times[0]))
-        quiet_s = pt[i] - QUIET_GUARD_S - lo
-        if quiet_s < MIN_QUIET_S:
-            continue  # too near the stream's start to know its background
-        a, b = np.searchsorted(pt, [lo, pt[i] - QUIET_GUARD_S])
-        before = np.sort(scores[pool[a:b]])
+    for i, quiet_s, (a, b), starts in _seed_starts(pt, seeds, float(times[0]), min_period_s):
+        before = None  # the scores of the background, sorted (once a chirp is scored)
         best = None
-        j_hi = np.searchsorted(pt, pt[i] + MAX_FIRST_GAP_S, side="right")
-        for j in range(i + 1, j_hi):
-            g1 = pt[j] - pt[i]
-            if g1 < min_period_s:
-                continue
-            k_lo, k_hi = np.searchsorted(pt, [pt[j] + MIN_GAP_RATIO * g1,
-                                              pt[j] + MAX_GAP_RATIO * g1])
+        for j, k_lo, k_hi in starts:
             for k in range(k_lo, k_hi):
                 found, inferred, width = _track(i, j, k, pt, min_period_s, slot_s,
                                                 slot_fraction)
@@ -228,6 +218,8 @@ def chirp_trains(times: np.ndarray, scores: np.ndarray, *, gate: float, min_peri
                 if np.max(level) > MAX_SCORE_SPREAD * weakest:
                     continue  # slips of one size (an impact's echoes fade)
                 # random candidates as strong as the chirp's weakest found slip
+                if before is None:
+                    before = np.sort(scores[pool[a:b]])
                 n_bg = before.size - np.searchsorted(before, weakest)
                 rate = (n_bg + 1) / quiet_s
                 if _crowded(found, weakest, pt, ps, rate):
@@ -244,6 +236,37 @@ def chirp_trains(times: np.ndarray, scores: np.ndarray, *, gate: float, min_peri
                          + [(float(x), -1) for x in inferred])
         out.append(members)
     return out
+
+
+def _seed_starts(pt: np.ndarray, seeds: np.ndarray, t0: float, min_period_s: float,
+                 ) -> Iterator[tuple[int, float, tuple[int, int], list[tuple[int, int, int]]]]:
+    """Per seed `i` (in order) that has the `MIN_QUIET_S` of background it needs: ``(i,
+    quiet_s, (a, b), starts)``, with the seconds of its background window, that window
+    as the range ``a:b`` of `pt` and ``starts``, the list of ``(j, k_lo, k_hi)``: a second
+    slip j of a chirp (within `MAX_FIRST_GAP_S`, at least `min_period_s` on) and the range
+    of third slips whose gap is `MIN_GAP_RATIO`-`MAX_GAP_RATIO` of the first. The
+    arithmetic of the per-seed loop it replaces, for all seeds at once (a few
+    candidates per seed: its overhead was half of `chirp_trains`)."""
+    st = pt[seeds]
+    lo = np.maximum(st - QUIET_WINDOW_S, t0)
+    quiet = st - QUIET_GUARD_S - lo
+    keep = np.flatnonzero(quiet >= MIN_QUIET_S)  # else too near the stream's start
+    seeds, st, lo, quiet = seeds[keep], st[keep], lo[keep], quiet[keep]
+    a, b = np.searchsorted(pt, lo), np.searchsorted(pt, st - QUIET_GUARD_S)
+    first = seeds + 1
+    count = np.searchsorted(pt, st + MAX_FIRST_GAP_S, side="right") - first
+    owner = np.repeat(np.arange(seeds.size), count)
+    j = first[owner] + np.arange(owner.size) - np.repeat(np.cumsum(count) - count, count)
+    g1 = pt[j] - st[owner]
+    k_lo = np.searchsorted(pt, pt[j] + MIN_GAP_RATIO * g1)
+    k_hi = np.searchsorted(pt, pt[j] + MAX_GAP_RATIO * g1)
+    use = (g1 >= min_period_s) & (k_hi > k_lo)
+    starts: dict[int, list[tuple[int, int, int]]] = {}
+    for n, jj, kl, kh in zip(owner[use].tolist(), j[use].tolist(), k_lo[use].tolist(),
+                             k_hi[use].tolist(), strict=True):
+        starts.setdefault(n, []).append((jj, kl, kh))
+    for n, triples in starts.items():  # (in seed order: `owner` is sorted)
+        yield int(seeds[n]), quiet[n], (int(a[n]), int(b[n])), triples
 
 
 def busy_times(bursts: list[list[tuple[float, int]]], events_s: np.ndarray) -> np.ndarray:

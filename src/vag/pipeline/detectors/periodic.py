@@ -308,7 +308,8 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
                 periodic_flags.append(periodic)
                 counted.append("period" if periodic else "events")
     # where single slips are invisible: periodic stretches of the gated candidates
-    covered = _covered(bursts, counted, times, weak, scores, rules)
+    memo: dict = {}  # `_tidy`'s: a burst that no edge extends is tidied once
+    covered = _covered(bursts, counted, times, weak, scores, rules, memo=memo)
     for members in _periodicity_bursts(times, np.flatnonzero(scores > rules.periodicity_gate),
                                        weak, scores, rules, covered):
         members = [m for m in members
@@ -339,7 +340,8 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
         if (head or tail) and counted[n] == "events":
             counted[n] = "period"
         bursts[n] = head[::-1] + members + tail
-    bursts, counted = _merge(*_tidy(bursts, counted, times, weak, scores, rules, split=True))
+    bursts, counted = _merge(*_tidy(bursts, counted, times, weak, scores, rules, split=True,
+                                    memo=memo))
     bursts, counted = _join(bursts, counted, times, weak, scores, rules)
     bursts, counted = _tidy(bursts, counted, times, weak, scores, rules, split=False)
     # start transients (the period shrinking as the knee speeds up): their slips around
@@ -352,16 +354,18 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
 
 
 def _covered(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.ndarray,
-             weak: np.ndarray, scores: np.ndarray, rules: PeriodRules,
-             ) -> list[tuple[float, float]]:
+             weak: np.ndarray, scores: np.ndarray, rules: PeriodRules, *,
+             memo: dict | None = None) -> list[tuple[float, float]]:
     """The spans the threshold-seeded `bursts` count, where no periodicity burst is looked
     for: each burst's span without the holes the clean-up (`_tidy`) cuts inside it. A run of
     events can span a whole motion while its period steps at a friction patch's edge; the
     patch's stretch that `_split_off_period` cuts out is left to the periodicity. What the
-    clean-up trims off a burst's ends stays covered (background beyond a train's edge)."""
+    clean-up trims off a burst's ends stays covered (background beyond a train's edge).
+    `memo`: `_tidy`'s."""
     out: list[tuple[float, float]] = []
     for members, kind in zip(bursts, counted, strict=True):
-        pieces = _tidy([members], [kind], times, weak, scores, rules, split=True)[0]
+        pieces = _tidy([members], [kind], times, weak, scores, rules, split=True,
+                       memo=memo)[0]
         if len(pieces) < 2:
             out.append((members[0][0], members[-1][0]))
             continue
@@ -373,25 +377,38 @@ def _covered(bursts: list[list[tuple[float, int]]], counted: list[str], times: n
 
 def _tidy(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.ndarray,
           weak: np.ndarray, scores: np.ndarray, rules: PeriodRules, *, split: bool,
-          ) -> tuple[list[list[tuple[float, int]]], list[str]]:
+          memo: dict | None = None) -> tuple[list[list[tuple[float, int]]], list[str]]:
     """Each burst without its off-grid slips (`_on_grid`), cut where it loses its period
     (`_split_off_period`, with `split`; not a regular run of events, a train as it stands),
-    its ends trimmed (`_trim`); pieces of fewer than ``min_burst_events`` dropped."""
+    its ends trimmed (`_trim`); pieces of fewer than ``min_burst_events`` dropped. `memo`:
+    each burst's pieces by its slips, kind and `split`, kept and looked up there (a burst
+    is tidied on its own, and `_covered` tidies most bursts as `track_bursts` does next)."""
     out: list[list[tuple[float, int]]] = []
     kinds: list[str] = []
     weak_s = times[weak]
     for members, kind in zip(bursts, counted, strict=True):
-        members, period = _on_grid(members, rules)
-        members = _off_grid_runs(members, times, weak, scores, rules, period=period)
-        pieces = _split_off_period(members, rules) if split and kind != "events" else [members]
-        pieces = [q for piece in pieces
-                  for q in _refit_inferred(piece, times, weak, weak_s, scores, rules)]
-        for piece in pieces:
-            piece = _trim(piece, scores, rules)
-            if len(piece) >= rules.min_events:
-                out.append(piece)
-                kinds.append(kind)
+        key = (tuple(members), kind, split) if memo is not None else None
+        kept = memo.get(key) if memo is not None else None
+        if kept is None:
+            kept = _tidy_one(members, kind, times, weak, weak_s, scores, rules, split=split)
+            if memo is not None:
+                memo[key] = kept
+        out += [list(q) for q in kept]
+        kinds += [kind] * len(kept)
     return out, kinds
+
+
+def _tidy_one(members: list[tuple[float, int]], kind: str, times: np.ndarray,
+              weak: np.ndarray, weak_s: np.ndarray, scores: np.ndarray, rules: PeriodRules,
+              *, split: bool) -> list[list[tuple[float, int]]]:
+    """The pieces `_tidy` keeps of one burst."""
+    members, period = _on_grid(members, rules)
+    members = _off_grid_runs(members, times, weak, scores, rules, period=period)
+    pieces = _split_off_period(members, rules) if split and kind != "events" else [members]
+    pieces = [q for piece in pieces
+              for q in _refit_inferred(piece, times, weak, weak_s, scores, rules)]
+    trimmed = (_trim(piece, scores, rules) for piece in pieces)
+    return [piece for piece in trimmed if len(piece) >= rules.min_events]
 
 
 def _refit_inferred(members: list[tuple[float, int]], times: np.ndarray, weak: np.ndarray,
