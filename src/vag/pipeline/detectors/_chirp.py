@@ -32,10 +32,13 @@ It then adds the slips that no burst has: before, between and after the bursts i
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Iterator
 
 import numpy as np
 from scipy.stats import poisson
+
+from vag.pipeline.detectors.bursts import slip_candidates, slip_times
 
 #: Candidates scoring above this many noise sds may be slips of a chirp.
 CHIRP_GATE = 5.0
@@ -201,7 +204,8 @@ def chirp_trains(times: np.ndarray, scores: np.ndarray, *, gate: float, min_peri
     else:
         seeds = np.arange(pt.size)
     found_all: list[tuple[float, list[int], list[float]]] = []
-    for i, quiet_s, (a, b), starts in _seed_starts(pt, seeds, float(times[0]), min_period_s):
+    t0 = float(times[0]) if times.size else 0.0  # (no seeds without candidates)
+    for i, quiet_s, (a, b), starts in _seed_starts(pt, seeds, t0, min_period_s):
         before = None  # the scores of the background, sorted (once a chirp is scored)
         best = None
         for j, k_lo, k_hi in starts:
@@ -272,7 +276,7 @@ def _seed_starts(pt: np.ndarray, seeds: np.ndarray, t0: float, min_period_s: flo
 def busy_times(bursts: list[list[tuple[float, int]]], events_s: np.ndarray) -> np.ndarray:
     """The slips of `bursts` and the events, sorted, s: where a start transient cannot be
     (it starts from rest)."""
-    return np.sort(np.concatenate(([t for m in bursts for t, _ in m], events_s)))
+    return np.sort(np.concatenate((*map(slip_times, bursts), events_s)))
 
 
 def chirp_slips_outside(chirps: list[list[tuple[float, int]]],
@@ -283,8 +287,9 @@ def chirp_slips_outside(chirps: list[list[tuple[float, int]]],
     candidate and no slip within half the chirp's gap there. So a chirp adds the slips
     before, between and after the bursts it meets and fills their gaps; inside them their
     own rules count. `busy_s`: `busy_times` of the bursts and the events."""
-    taken = {c for m in bursts for _, c in m if c >= 0}
-    had = [t for m in bursts for t, _ in m]
+    c = np.concatenate([slip_candidates(m) for m in bursts] or [np.empty(0, dtype=np.int64)])
+    taken = set(c[c >= 0].tolist())
+    had = list(itertools.chain.from_iterable(slip_times(m).tolist() for m in bursts))
     out: list[list[tuple[float, int]]] = []
     for chirp in chirps:
         t = np.array([m[0] for m in chirp])

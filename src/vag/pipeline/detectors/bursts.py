@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import operator
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+
+_TIME, _CANDIDATE = operator.itemgetter(0), operator.itemgetter(1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -48,6 +52,19 @@ class Bursts:
     def duration_s(self) -> np.ndarray:
         """end_s - start_s [shape=(n_bursts,)], s."""
         return self.end_s - self.start_s
+
+
+def slip_times(slips: Sequence[tuple[float, int]]) -> np.ndarray:
+    """The times of (time s, candidate) pairs, as ``np.array([t for t, _ in slips])``
+    (float64), at a third of its cost (period tracking turns such lists into arrays
+    hundreds of times per stream)."""
+    return np.fromiter(map(_TIME, slips), dtype=np.float64, count=len(slips))
+
+
+def slip_candidates(slips: Sequence[tuple[float, int]]) -> np.ndarray:
+    """The candidate indices of (time s, candidate) pairs (int64; -1 for an inferred
+    slip), as `slip_times`."""
+    return np.fromiter(map(_CANDIDATE, slips), dtype=np.int64, count=len(slips))
 
 
 def irregularity(times_s: np.ndarray) -> float:

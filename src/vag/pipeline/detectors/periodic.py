@@ -51,7 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vag.pipeline.detectors._chirp import busy_times, chirp_slips_outside, chirp_trains
-from vag.pipeline.detectors.bursts import irregularity
+from vag.pipeline.detectors.bursts import irregularity, slip_candidates, slip_times
 
 #: Gaps on either side of a gap from which its local period is estimated.
 WINDOW_GAPS = 8
@@ -312,9 +312,8 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
     covered = _covered(bursts, counted, times, weak, scores, rules, memo=memo)
     for members in _periodicity_bursts(times, np.flatnonzero(scores > rules.periodicity_gate),
                                        weak, scores, rules, covered):
-        members = [m for m in members
-                   if not any(a - rules.slot_tolerance_s <= m[0] <= b + rules.slot_tolerance_s
-                              for a, b in covered)]
+        inside = _within(slip_times(members), covered, rules.slot_tolerance_s)
+        members = [m for m, x in zip(members, inside.tolist(), strict=True) if not x]
         if len(members) >= rules.min_events:
             bursts.append(members)
             periodic_flags.append(True)
@@ -327,7 +326,7 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
     # edges (beyond a train's end only stronger peaks: a background peak a period on is
     # the commonest false event), then merge what overlaps
     for n, members in enumerate(bursts):
-        ts = np.array([m[0] for m in members])
+        ts = slip_times(members)
         gaps = np.diff(ts)
         p_start, p_end = float(np.median(gaps[:WINDOW_GAPS])), float(np.median(gaps[-WINDOW_GAPS:]))
         before = bursts[n - 1][-1][0] if n else span_s[0]
@@ -351,6 +350,21 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
         slot_s=rules.slot_tolerance_s, slot_fraction=rules.period_tolerance,
         busy_s=busy), bursts, busy)
     return _assemble(times, strong, bursts + chirps, counted + ["period"] * len(chirps))
+
+
+def _within(t: np.ndarray, spans: list[tuple[float, float]], slack: float) -> np.ndarray:
+    """Per time in `t`, whether it lies within `slack` of one of the `spans` (a, b): ``any(a
+    - slack <= t <= b + slack for a, b in spans)``, for all times at once (the spans in
+    order of a - slack, each time against the largest b + slack of those starting before
+    it)."""
+    if not spans:
+        return np.zeros(t.size, dtype=bool)
+    lo = np.array([a for a, _ in spans], dtype=float) - slack
+    hi = np.array([b for _, b in spans], dtype=float) + slack
+    order = np.argsort(lo, kind="stable")
+    reach = np.maximum.accumulate(hi[order])
+    j = np.searchsorted(lo[order], t, side="right")  # spans starting at or before t
+    return (j > 0) & (reach[np.maximum(j - 1, 0)] >= t)
 
 
 def _covered(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.ndarray,
@@ -490,7 +504,7 @@ def _trim(members: list[tuple[float, int]], scores: np.ndarray, rules: PeriodRul
     happens to sit on its grid; background events before a strong train, chained to it by
     gaps of at most ``max_event_gap_ms`` and gated peaks or inferred slips between, are
     both."""
-    c = np.fromiter((m[1] for m in members), dtype=np.int64, count=len(members))
+    c = slip_candidates(members)
     found = c >= 0
     if not found.any():
         return []
@@ -500,8 +514,7 @@ def _trim(members: list[tuple[float, int]], scores: np.ndarray, rules: PeriodRul
         return []
 
     def apart(a: int, b: int) -> bool:  # solid slips a < b with too many missed between
-        return (b - a - 1 > rules.max_edge_missed
-                and any(m[1] < 0 for m in members[a + 1:b]))
+        return b - a - 1 > rules.max_edge_missed and not found[a + 1:b].all()
 
     lo, hi = 0, len(solid) - 1
     while lo < hi and apart(solid[lo], solid[lo + 1]):
@@ -830,8 +843,7 @@ def _assemble(times: np.ndarray, strong: np.ndarray, bursts: list[list[tuple[flo
     """Merge bursts that overlap; list every event (isolated strong ones too)."""
     bursts, counted = _merge(bursts, counted)
     members = list(itertools.chain.from_iterable(bursts))
-    t_in = np.array([t for t, _ in members], dtype=float)
-    c_in = np.array([c for _, c in members], dtype=np.int64)
+    t_in, c_in = slip_times(members), slip_candidates(members)
     b_in = np.repeat(np.arange(len(bursts), dtype=np.int64), [len(m) for m in bursts])
     strong = np.asarray(strong, dtype=np.int64)
     alone = strong[~np.isin(strong, c_in[c_in >= 0])]  # strong events in no burst
