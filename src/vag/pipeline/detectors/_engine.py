@@ -350,8 +350,13 @@ def _flat_frames(x: np.ndarray, lo: int, hi: int, frame_len: int) -> np.ndarray:
     np.equal(core[1:], core[:-1], out=same[1:])
     n_full = core.size // frame_len
     # the share of repeats per frame, as the frame's mean of `same` (a float64 sum of
-    # zeros and ones over its length) would give it
-    counts = np.count_nonzero(same[:n_full * frame_len].reshape(n_full, frame_len), axis=1)
+    # zeros and ones over its length) would give it; few repeats (a float signal) counted
+    # from their positions (up to ~3 %: there it costs what counting along the rows does)
+    full = same[:n_full * frame_len]
+    if np.count_nonzero(full) <= full.size // 32:
+        counts = np.bincount(np.flatnonzero(full) // frame_len, minlength=n_full)
+    else:
+        counts = np.count_nonzero(full.reshape(n_full, frame_len), axis=1)
     fractions = counts / frame_len
     if core.size > n_full * frame_len:
         rest = same[n_full * frame_len:]

@@ -67,6 +67,23 @@ def slip_candidates(slips: Sequence[tuple[float, int]]) -> np.ndarray:
     return np.fromiter(map(_CANDIDATE, slips), dtype=np.int64, count=len(slips))
 
 
+def median(values: np.ndarray) -> float:
+    """``float(np.median(values))`` of a 1-d float64 array, bit for bit, at a third of its
+    cost on the few to few hundred values period tracking takes medians of (its gaps and
+    scores, many times per stream): one selection at the middle, the lower middle of an
+    even count the largest below it, and their mean as numpy's: summed from 0.0, ``(0.0 +
+    a + b) / 2`` (so a median of -0.0 is 0.0, as there). NaN anywhere (or no values) goes
+    to `np.median` itself."""
+    n = values.size
+    if n == 0 or np.isnan(values).any():
+        return float(np.median(values))
+    h = n // 2
+    part = np.partition(values, h)
+    if n % 2:
+        return float(0.0 + part[h])
+    return float((0.0 + part[:h].max() + part[h]) / 2)
+
+
 def irregularity(times_s: np.ndarray) -> float:
     """Median |difference of successive gaps| over the median gap of a run of events.
 
@@ -78,7 +95,7 @@ def irregularity(times_s: np.ndarray) -> float:
     gaps = np.diff(np.asarray(times_s, dtype=float))
     if gaps.size < 2:
         return 0.0
-    return float(np.median(np.abs(np.diff(gaps))) / max(np.median(gaps), 1e-300))
+    return float(median(np.abs(np.diff(gaps))) / max(median(gaps), 1e-300))
 
 
 def group_bursts(times_s: np.ndarray, *, max_gap_s: float, min_events: int,

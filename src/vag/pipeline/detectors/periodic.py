@@ -51,7 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vag.pipeline.detectors._chirp import busy_times, chirp_slips_outside, chirp_trains
-from vag.pipeline.detectors.bursts import irregularity, slip_candidates, slip_times
+from vag.pipeline.detectors.bursts import irregularity, median, slip_candidates, slip_times
 
 #: Gaps on either side of a gap from which its local period is estimated.
 WINDOW_GAPS = 8
@@ -328,7 +328,7 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
     for n, members in enumerate(bursts):
         ts = slip_times(members)
         gaps = np.diff(ts)
-        p_start, p_end = float(np.median(gaps[:WINDOW_GAPS])), float(np.median(gaps[-WINDOW_GAPS:]))
+        p_start, p_end = median(gaps[:WINDOW_GAPS]), median(gaps[-WINDOW_GAPS:])
         before = bursts[n - 1][-1][0] if n else span_s[0]
         after = bursts[n + 1][0][0] if n + 1 < len(bursts) else span_s[1]
         found = [c for _, c in members if c >= 0]
@@ -508,7 +508,7 @@ def _trim(members: list[tuple[float, int]], scores: np.ndarray, rules: PeriodRul
     found = c >= 0
     if not found.any():
         return []
-    floor = EDGE_SCORE_FRACTION * float(np.median(scores[c[found]]))  # `_edge_floor`
+    floor = EDGE_SCORE_FRACTION * median(scores[c[found]])  # `_edge_floor`
     solid = np.flatnonzero(found & (scores[np.maximum(c, 0)] >= floor)).tolist()
     if not solid:
         return []
@@ -771,7 +771,7 @@ def _bursts_of_run(idx: np.ndarray, times: np.ndarray, weak: np.ndarray, scores:
                                scores, rules, regular=False)
         if not members:
             continue
-        p = float(np.median(gaps[a:b - 1] / k[a:b - 1]))
+        p = median(gaps[a:b - 1] / k[a:b - 1])
         n = _whole_periods(rt[a] - rt[last_b - 1], last_p, p, rules) if last_b > 0 else 0
         if n:
             # two trains of one period on either side of odd gaps, at most max_missed + 1
