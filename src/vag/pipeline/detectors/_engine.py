@@ -506,11 +506,13 @@ def _busy_frames(c: Candidates, base: np.ndarray, sigma: np.ndarray,
     with np.errstate(invalid="ignore"):
         over = c.values > base[frame] + plan.threshold_sigma * np.maximum(
             sigma[frame], SILENCE_FRACTION * c.peak_abs)
-    hit = np.unique(frame[over & ~c.frame_flat[frame]])
+    n = c.frame_median.size
+    hit = np.zeros(n, dtype=bool)  # the frames with an event (`np.unique` of them, sorted)
+    hit[frame[over & ~c.frame_flat[frame]]] = True
+    hit = np.flatnonzero(hit)
     reach = round(plan.max_event_gap_ms * 1e-3 * plan.sampling_rate / plan.frame_len)
-    marks = np.zeros(c.frame_median.size + 1, dtype=np.int64)
-    np.add.at(marks, np.clip(hit - reach, 0, None), 1)
-    np.add.at(marks, np.minimum(hit + reach + 1, c.frame_median.size), -1)
+    marks = (np.bincount(np.clip(hit - reach, 0, None), minlength=n + 1)
+             - np.bincount(np.minimum(hit + reach + 1, n), minlength=n + 1))
     return np.cumsum(marks[:-1]) > 0
 
 
