@@ -308,7 +308,9 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
                 periodic_flags.append(periodic)
                 counted.append("period" if periodic else "events")
     # where single slips are invisible: periodic stretches of the gated candidates
-    memo: dict = {}  # `_tidy`'s: a burst that no edge extends is tidied once
+    # `_tidy`'s: a burst that no edge extends is tidied once, and a regular run of events
+    # that the clean-up, merging and joining left as it was is not tidied again
+    memo: dict = {}
     covered = _covered(bursts, counted, times, weak, scores, rules, memo=memo)
     for members in _periodicity_bursts(times, np.flatnonzero(scores > rules.periodicity_gate),
                                        weak, scores, rules, covered):
@@ -342,7 +344,8 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
     bursts, counted = _merge(*_tidy(bursts, counted, times, weak, scores, rules, split=True,
                                     memo=memo))
     bursts, counted = _join(bursts, counted, times, weak, scores, rules)
-    bursts, counted = _tidy(bursts, counted, times, weak, scores, rules, split=False)
+    bursts, counted = _tidy(bursts, counted, times, weak, scores, rules, split=False,
+                            memo=memo)
     # start transients (the period shrinking as the knee speeds up): their slips around
     busy = busy_times(bursts, times[strong])  # where no start transient can begin
     chirps = chirp_slips_outside(chirp_trains(
@@ -395,16 +398,18 @@ def _tidy(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.n
     """Each burst without its off-grid slips (`_on_grid`), cut where it loses its period
     (`_split_off_period`, with `split`; not a regular run of events, a train as it stands),
     its ends trimmed (`_trim`); pieces of fewer than ``min_burst_events`` dropped. `memo`:
-    each burst's pieces by its slips, kind and `split`, kept and looked up there (a burst
-    is tidied on its own, and `_covered` tidies most bursts as `track_bursts` does next)."""
+    each burst's pieces by its slips, kind and whether it is cut, kept and looked up there
+    (a burst is tidied on its own; `_covered` tidies most bursts as `track_bursts` does
+    next, and a regular run that comes out as it went in is tidied again as it was)."""
     out: list[list[tuple[float, int]]] = []
     kinds: list[str] = []
     weak_s = times[weak]
     for members, kind in zip(bursts, counted, strict=True):
-        key = (tuple(members), kind, split) if memo is not None else None
+        cut = split and kind != "events"  # (a regular run of events is never cut)
+        key = (tuple(members), kind, cut) if memo is not None else None
         kept = memo.get(key) if memo is not None else None
         if kept is None:
-            kept = _tidy_one(members, kind, times, weak, weak_s, scores, rules, split=split)
+            kept = _tidy_one(members, kind, times, weak, weak_s, scores, rules, split=cut)
             if memo is not None:
                 memo[key] = kept
         out += [list(q) for q in kept]
@@ -415,10 +420,10 @@ def _tidy(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.n
 def _tidy_one(members: list[tuple[float, int]], kind: str, times: np.ndarray,
               weak: np.ndarray, weak_s: np.ndarray, scores: np.ndarray, rules: PeriodRules,
               *, split: bool) -> list[list[tuple[float, int]]]:
-    """The pieces `_tidy` keeps of one burst."""
+    """The pieces `_tidy` keeps of one burst (`split`: cut where it loses its period)."""
     members, period = _on_grid(members, rules)
     members = _off_grid_runs(members, times, weak, scores, rules, period=period)
-    pieces = _split_off_period(members, rules) if split and kind != "events" else [members]
+    pieces = _split_off_period(members, rules) if split else [members]
     pieces = [q for piece in pieces
               for q in _refit_inferred(piece, times, weak, weak_s, scores, rules)]
     trimmed = (_trim(piece, scores, rules) for piece in pieces)
