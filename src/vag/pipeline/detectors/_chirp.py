@@ -210,6 +210,9 @@ def chirp_trains(times: np.ndarray, scores: np.ndarray, *, gate: float, min_peri
         best = None
         for j, k_lo, k_hi in starts:
             for k in range(k_lo, k_hi):
+                seed = (ps[i], ps[j], ps[k])  # a chirp keeps them: their spread is its least
+                if max(seed) > MAX_SCORE_SPREAD * min(seed):
+                    continue  # (as below, without tracking it: the scores are > 0)
                 found, inferred, width = _track(i, j, k, pt, min_period_s, slot_s,
                                                 slot_fraction)
                 if len(found) < MIN_FOUND:

@@ -79,9 +79,9 @@ def median(values: np.ndarray) -> float:
         return float(np.median(values))
     h = n // 2
     part = np.partition(values, h)
-    if n % 2:
-        return float(0.0 + part[h])
-    return float((0.0 + part[:h].max() + part[h]) / 2)
+    if n % 2:  # (in Python floats: the same IEEE arithmetic, an overflow to inf silent)
+        return 0.0 + float(part[h])
+    return (0.0 + float(part[:h].max()) + float(part[h])) / 2
 
 
 def irregularity(times_s: np.ndarray) -> float:

@@ -1,0 +1,178 @@
+"""The cheaper forms of the detector's shared part (issue 16) equal what they replace, bit
+for bit: the small-array median, the (time, candidate) list conversions, the covered-span
+test, the chirp seeds' enumeration, the busy frames and `_tidy`'s memo."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vag.pipeline.detect import _period_rules, _resolve
+from vag.pipeline.detectors import _chirp, _engine, periodic
+from vag.pipeline.detectors.bursts import median, slip_candidates, slip_times
+
+RULES = _period_rules(_resolve("envelope", {}))
+
+
+def _values(rng: np.random.Generator, n: int, kind: str) -> np.ndarray:
+    if kind == "normal":
+        return rng.standard_normal(n)
+    if kind == "ties":  # rounding gives ties and -0.0
+        return np.round(rng.standard_normal(n), 1)
+    if kind == "zeros":
+        return np.where(rng.random(n) < 0.5, -0.0, 0.0)
+    if kind == "extremes":
+        return rng.choice([-0.0, 0.0, -np.inf, np.inf, 1e308, -1e308, 5e-324, 1.0], n)
+    v = rng.standard_normal(n)  # "nan"
+    v[rng.integers(0, n)] = np.nan
+    return v
+
+
+@pytest.mark.parametrize("kind", ["normal", "ties", "zeros", "extremes", "nan"])
+@pytest.mark.parametrize("seed", range(4))
+def test_median_equals_numpy_to_the_byte(kind, seed):
+    rng = np.random.default_rng(seed)
+    for n in [1, 2, 3, 4, 7, 8, 9, 16, 17, 100, 101, 400, 999]:
+        v = _values(rng, n, kind)
+        before = v.copy()
+        got = median(v)
+        assert isinstance(got, float)
+        with np.errstate(over="ignore", invalid="ignore"):  # (numpy's mean warns of inf)
+            want = np.median(v)
+        assert np.float64(got).tobytes() == np.float64(want).tobytes()
+        assert np.array_equal(v, before, equal_nan=True)  # the input is left as it was
+
+
+def test_median_of_nothing_is_nan_as_numpy():
+    with pytest.warns(RuntimeWarning):
+        assert np.isnan(median(np.empty(0)))
+
+
+@pytest.mark.parametrize("n", [0, 1, 5, 300])
+def test_slip_times_and_candidates_equal_the_comprehensions(n):
+    rng = np.random.default_rng(n)
+    slips = [(float(t), int(c)) for t, c in zip(np.sort(rng.random(n)),
+                                               rng.integers(-1, 50, n), strict=True)]
+    slips += [(np.float64(0.5), np.int64(3))] if n else []  # numpy scalars too
+    t = slip_times(slips)
+    c = slip_candidates(slips)
+    want_t = np.array([m[0] for m in slips], dtype=float)
+    want_c = np.array([m[1] for m in slips], dtype=np.int64)
+    assert t.dtype == np.float64 and c.dtype == np.int64
+    assert np.array_equal(t, want_t) and np.array_equal(c, want_c)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_within_equals_any_over_the_spans(seed):
+    rng = np.random.default_rng(seed)
+    spans = [tuple(sorted(rng.uniform(0, 10, 2).round(3).tolist()))
+             for _ in range(int(rng.integers(0, 12)))]  # unsorted, overlapping
+    t = np.concatenate((rng.uniform(-1, 11, 400).round(3),
+                        [a for a, _ in spans], [b for _, b in spans]))  # at the edges too
+    slack = RULES.slot_tolerance_s
+    want = [any(a - slack <= x <= b + slack for a, b in spans) for x in t]
+    assert periodic._within(t, spans, slack).tolist() == want
+
+
+def _seed_starts_loop(pt, seeds, t0, min_period_s):
+    """The per-seed loop `_chirp._seed_starts` replaced."""
+    out = []
+    for i in seeds.tolist():
+        lo = max(pt[i] - _chirp.QUIET_WINDOW_S, t0)
+        quiet_s = pt[i] - _chirp.QUIET_GUARD_S - lo
+        if quiet_s < _chirp.MIN_QUIET_S:
+            continue
+        a, b = np.searchsorted(pt, [lo, pt[i] - _chirp.QUIET_GUARD_S])
+        starts = []
+        j_hi = np.searchsorted(pt, pt[i] + _chirp.MAX_FIRST_GAP_S, side="right")
+        for j in range(i + 1, j_hi):
+            g1 = pt[j] - pt[i]
+            if g1 < min_period_s:
+                continue
+            k_lo, k_hi = np.searchsorted(pt, [pt[j] + _chirp.MIN_GAP_RATIO * g1,
+                                              pt[j] + _chirp.MAX_GAP_RATIO * g1])
+            if k_hi > k_lo:
+                starts.append((j, int(k_lo), int(k_hi)))
+        if starts:
+            out.append((i, quiet_s, (int(a), int(b)), starts))
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_seed_starts_equal_the_loop(seed):
+    rng = np.random.default_rng(seed)
+    # trains of shrinking gaps, their onsets on a 20 kHz grid (ties), and background
+    pt = np.sort(np.concatenate([
+        s + np.cumsum(np.geomspace(0.02, 0.005, 10)) for s in rng.uniform(0.3, 20, 6)]
+        + [rng.uniform(0, 21, 300)]))
+    pt = np.round(pt * 20_000) / 20_000
+    seeds = np.sort(rng.choice(pt.size, pt.size // 2, replace=False))
+    for t0 in (0.0, float(pt[0])):
+        got = list(_chirp._seed_starts(pt, seeds, t0, RULES.min_period_s))
+        want = _seed_starts_loop(pt, seeds, t0, RULES.min_period_s)
+        assert [(i, (a, b), s) for i, _, (a, b), s in got] == \
+            [(i, (a, b), s) for i, _, (a, b), s in want]
+        assert [np.float64(q).tobytes() for _, q, _, _ in got] == \
+            [np.float64(q).tobytes() for _, q, _, _ in want]
+
+
+def test_chirp_trains_without_candidates():
+    assert _chirp.chirp_trains(np.empty(0), np.empty(0), gate=4.0, min_period_s=0.004,
+                               slot_s=0.0015, slot_fraction=0.2) == []
+
+
+def _busy_frames_loop(c, base, sigma, plan):
+    """`_engine._busy_frames` as it was (np.unique of the event frames, np.add.at)."""
+    frame = c.peaks // plan.frame_len
+    with np.errstate(invalid="ignore"):
+        over = c.values > base[frame] + plan.threshold_sigma * np.maximum(
+            sigma[frame], _engine.SILENCE_FRACTION * c.peak_abs)
+    hit = np.unique(frame[over & ~c.frame_flat[frame]])
+    reach = round(plan.max_event_gap_ms * 1e-3 * plan.sampling_rate / plan.frame_len)
+    marks = np.zeros(c.frame_median.size + 1, dtype=np.int64)
+    np.add.at(marks, np.clip(hit - reach, 0, None), 1)
+    np.add.at(marks, np.minimum(hit + reach + 1, c.frame_median.size), -1)
+    return np.cumsum(marks[:-1]) > 0
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_busy_frames_equal_the_loop(seed):
+    rng = np.random.default_rng(seed)
+    plan = _engine.make_plan(8000.0, _resolve("envelope", {}), template_s=0.0)
+    n_frames = int(rng.integers(1, 300))
+    n = int(rng.integers(0, 400))
+    peaks = np.sort(rng.integers(0, n_frames * plan.frame_len, n))
+    c = _engine.Candidates(
+        frame_median=np.ones(n_frames), frame_mad=np.ones(n_frames),
+        frame_flat=rng.random(n_frames) < 0.1, peak_abs=1.0, peaks=peaks, onsets=peaks,
+        values=rng.exponential(3.0, n))
+    base = rng.uniform(0, 1, n_frames)
+    sigma = np.where(rng.random(n_frames) < 0.05, np.nan, rng.uniform(0.1, 1, n_frames))
+    assert np.array_equal(_engine._busy_frames(c, base, sigma, plan),
+                          _busy_frames_loop(c, base, sigma, plan))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_tidy_with_a_memo_equals_without(seed):
+    """The memo only skips repeated calls: the pieces are the same, and copies (changing
+    one does not change what the memo gives next)."""
+    rng = np.random.default_rng(seed)
+    times = np.sort(np.concatenate([s + np.arange(40) * 0.009 * (1 + rng.normal(0, 0.02, 40))
+                                    for s in (1.0, 2.0, 3.0)] + [rng.uniform(0, 4, 80)]))
+    scores = rng.uniform(RULES.gate + 0.5, 12, times.size)
+    weak = np.flatnonzero(scores > RULES.gate)
+    cand = np.argsort(times)
+    bursts = [[(float(times[i]), int(i)) for i in cand[(times >= s) & (times < s + 0.4)]]
+              for s in (1.0, 2.0, 3.0)]
+    bursts[1][5] = (bursts[1][5][0], -1)  # an inferred slip
+    for kinds in (["events"] * 3, ["period", "events", "period"]):
+        for split in (True, False):
+            want = periodic._tidy(bursts, kinds, times, weak, scores, RULES, split=split)
+            memo: dict = {}
+            first = periodic._tidy(bursts, kinds, times, weak, scores, RULES, split=split,
+                                   memo=memo)
+            for piece in first[0]:
+                piece.clear()
+            again = periodic._tidy(bursts, kinds, times, weak, scores, RULES, split=split,
+                                   memo=memo)
+            assert again == want
