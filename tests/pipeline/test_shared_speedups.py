@@ -1,6 +1,7 @@
 """The cheaper forms of the detector's shared part (issue 16) equal what they replace, bit
 for bit: the small-array median, the (time, candidate) list conversions, the covered-span
-test, the chirp seeds' enumeration, the busy frames and `_tidy`'s memo."""
+test, the chirp seeds' enumeration, the busy frames, `_tidy`'s memo and the running
+quantiles of several rows at once."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import pytest
 
 from vag.pipeline.detect import _period_rules, _resolve
 from vag.pipeline.detectors import _chirp, _engine, periodic
+from vag.pipeline.detectors._running import running_median, running_quantile
 from vag.pipeline.detectors.bursts import median, slip_candidates, slip_times
 
 RULES = _period_rules(_resolve("envelope", {}))
@@ -176,3 +178,25 @@ def test_tidy_with_a_memo_equals_without(seed):
             again = periodic._tidy(bursts, kinds, times, weak, scores, RULES, split=split,
                                    memo=memo)
             assert again == want
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_running_rows_equal_each_row_alone(seed):
+    """Rows at once (one selection structure over all of them) give each row's own
+    running quantile and median: ties across rows, NaN, rows all missing."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 300))
+    rows = np.round(rng.exponential(1.0, (3, n)), 1)  # ties within and across rows
+    rows[rng.random((3, n)) < rng.uniform(0, 0.9)] = np.nan
+    rows[2] = np.nan if seed == 0 else rows[2]
+    window = int(rng.integers(1, 120))
+    min_periods = int(rng.integers(1, max(2, window // 3)))
+    got_q = running_quantile(rows, window, 0.1, min_periods=min_periods)
+    got_m = running_median(rows, window, min_periods=min_periods)
+    for r in range(3):
+        assert np.array_equal(got_q[r], running_quantile(rows[r], window, 0.1,
+                                                         min_periods=min_periods),
+                              equal_nan=True)
+        assert np.array_equal(got_m[r], running_median(rows[r], window,
+                                                       min_periods=min_periods),
+                              equal_nan=True)

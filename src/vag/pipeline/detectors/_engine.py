@@ -445,7 +445,8 @@ MIN_QUIET_PER_WINDOW = 10
 
 
 def _noise_quantile(values: np.ndarray, silent: np.ndarray, plan: DetectorPlan) -> np.ndarray:
-    """The running low quantile over `noise_window_s` (NaN where the window is all silent)."""
+    """The running low quantile over `noise_window_s` (NaN where the window is all silent),
+    per row of `values` [shape=(rows, n_frames)] or of 1-d `values`."""
     live = np.where(silent, np.nan, values)  # digital silence says nothing about the noise
     return running_quantile(live, _window_frames(plan), plan.noise_quantile)
 
@@ -456,7 +457,8 @@ def _window_frames(plan: DetectorPlan) -> int:
 
 def _quiet_quantile(values: np.ndarray, quiet: np.ndarray, plan: DetectorPlan) -> np.ndarray:
     """Per frame, the `noise_floor_quantile` of the quiet frames after their slow change
-    (gain drift) is taken out.
+    (gain drift) is taken out; per row of `values` [shape=(rows, n_frames)] (the frames'
+    medians and MADs: their running medians in one call), each as it would be alone.
 
     The slow change is the running median of the quiet frames within `noise_window_s`
     (the median follows a steep drift without lag; a low quantile reaches into the
@@ -467,14 +469,18 @@ def _quiet_quantile(values: np.ndarray, quiet: np.ndarray, plan: DetectorPlan) -
     whole-recording cap was.
     """
     window = _window_frames(plan)
-    trend = running_median(np.where(quiet, values, np.nan), window,
-                           min_periods=max(1, window // MIN_QUIET_PER_WINDOW))
-    known = np.flatnonzero(np.isfinite(trend))
-    trend = np.interp(np.arange(values.size), known, trend[known])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ratio = values[quiet] / trend[quiet]
-    ratio = ratio[np.isfinite(ratio)]
-    return (np.quantile(ratio, plan.noise_floor_quantile) if ratio.size else 1.0) * trend
+    trends = running_median(np.where(quiet, values, np.nan), window,
+                            min_periods=max(1, window // MIN_QUIET_PER_WINDOW))
+    out = []
+    for row, trend in zip(values, trends, strict=True):
+        known = np.flatnonzero(np.isfinite(trend))
+        trend = np.interp(np.arange(row.size), known, trend[known])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ratio = row[quiet] / trend[quiet]
+        ratio = ratio[np.isfinite(ratio)]
+        out.append((np.quantile(ratio, plan.noise_floor_quantile) if ratio.size else 1.0)
+                   * trend)
+    return np.array(out)
 
 
 def _silent(c: Candidates) -> np.ndarray:
@@ -520,9 +526,8 @@ def running_levels(c: Candidates, plan: DetectorPlan) -> tuple[np.ndarray, np.nd
     """The plain running levels that `noise_levels` starts from: the running
     `noise_quantile` over `noise_window_s` of the per-frame medians and of the MADs
     (x 1.4826), digital silence left out (NaN where a window holds nothing else)."""
-    silent = _silent(c)
-    return (_noise_quantile(c.frame_median, silent, plan),
-            MAD_TO_SIGMA * _noise_quantile(c.frame_mad, silent, plan))
+    base, mad = _noise_quantile(np.stack((c.frame_median, c.frame_mad)), _silent(c), plan)
+    return base, MAD_TO_SIGMA * mad
 
 
 def noise_levels(c: Candidates, plan: DetectorPlan, *, busy: np.ndarray | None = None,
@@ -562,6 +567,7 @@ def noise_levels(c: Candidates, plan: DetectorPlan, *, busy: np.ndarray | None =
     run_base, run_sigma = running_levels(c, plan) if running is None else running
     undefined = np.isnan(run_base)
     base, sigma = run_base, run_sigma
+    frames = np.stack((c.frame_median, c.frame_mad))  # (`_quiet_quantile` of both at once)
     previous = None
     for _ in range(NOISE_PASSES):
         quiet = ~silent & ~_busy_frames(c, base, sigma, plan)
@@ -578,9 +584,9 @@ def noise_levels(c: Candidates, plan: DetectorPlan, *, busy: np.ndarray | None =
                                                   plan.noise_floor_quantile)),
                     np.fmin(run_sigma, MAD_TO_SIGMA * np.quantile(
                         c.frame_mad[kept], plan.noise_floor_quantile)))
-        base = np.where(undefined, np.nan, _quiet_quantile(c.frame_median, quiet, plan))
-        sigma = np.where(undefined, np.nan,
-                         MAD_TO_SIGMA * _quiet_quantile(c.frame_mad, quiet, plan))
+        level, mad = _quiet_quantile(frames, quiet, plan)
+        base = np.where(undefined, np.nan, level)
+        sigma = np.where(undefined, np.nan, MAD_TO_SIGMA * mad)
     return base, sigma
 
 

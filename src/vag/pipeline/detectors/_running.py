@@ -30,8 +30,9 @@ def running_quantile(values: np.ndarray, window: int, quantile: float, *,
 
     Parameters
     ----------
-    values : np.ndarray [shape=(n,)]
-        NaN where a value is missing.
+    values : np.ndarray [shape=(n,) or (rows, n)]
+        NaN where a value is missing; each row on its own (one selection structure for
+        all rows: the detector's medians and MADs of one set of frames at once).
     window : int
         Samples, >= 1; sample i's window is ``values[i - window + 1 + (window - 1) // 2 :
         i + 1 + (window - 1) // 2]``, cut at both ends (pandas' ``center=True``).
@@ -42,14 +43,14 @@ def running_quantile(values: np.ndarray, window: int, quantile: float, *,
 
     Returns
     -------
-    np.ndarray [shape=(n,), float64]
+    np.ndarray [shape of `values`, float64]
         NaN where a window holds fewer than `min_periods` values.
     """
     if not 0.0 <= quantile <= 1.0:
         raise ValueError(f"quantile must be in [0, 1], not {quantile}")
     _check(window, min_periods)
     used, count, select = _windows(values, window, min_periods)
-    out = np.full(used.size, np.nan)
+    out = np.full(used.shape, np.nan)
     if count.size:
         position = quantile * (count - 1)  # as pandas: the float, its integer part, the rest
         k = position.astype(np.int64)
@@ -57,7 +58,7 @@ def running_quantile(values: np.ndarray, window: int, quantile: float, *,
         low, high = select(k, np.minimum(k + 1, count - 1))
         with np.errstate(invalid="ignore", over="ignore"):
             out[used] = np.where(fraction == 0, low, low + (high - low) * fraction)
-    return out
+    return out if np.ndim(values) == 2 else out.ravel()
 
 
 def running_median(values: np.ndarray, window: int, *, min_periods: int = 1) -> np.ndarray:
@@ -67,12 +68,12 @@ def running_median(values: np.ndarray, window: int, *, min_periods: int = 1) -> 
     which differs in the last bit). Parameters as `running_quantile`."""
     _check(window, min_periods)
     used, count, select = _windows(values, window, min_periods)
-    out = np.full(used.size, np.nan)
+    out = np.full(used.shape, np.nan)
     if count.size:
         low, high = select((count - 1) // 2, count // 2)
         with np.errstate(invalid="ignore", over="ignore"):
             out[used] = np.where(count % 2 == 1, low, (low + high) / 2)
-    return out
+    return out if np.ndim(values) == 2 else out.ravel()
 
 
 def _check(window: int, min_periods: int) -> None:
@@ -85,22 +86,33 @@ def _check(window: int, min_periods: int) -> None:
 def _windows(values: np.ndarray, window: int, min_periods: int
              ) -> tuple[np.ndarray, np.ndarray,
                         Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]]:
-    """Which windows hold `min_periods` values at least, their counts of values, and
-    ``select(k1, k2)``: their k1-th and k2-th smallest values (0-based, per window, each
-    below its count)."""
-    vals = np.asarray(values, dtype=np.float64).ravel()
-    n = vals.size
+    """Which windows hold `min_periods` values at least (shape (rows, n), one row for 1-d
+    `values`), their counts of values, and ``select(k1, k2)``: their k1-th and k2-th
+    smallest values (0-based, per window, each below its count; windows in row order).
+
+    The rows' values are one sequence, row after row, ranked within their row (a stable
+    sort by row, then value: each row's ranks a block of their own, in the order of its own
+    stable sort), so that a window, a range inside its row, selects as the row alone would.
+    """
+    vals = np.asarray(values, dtype=np.float64)
+    vals = vals.reshape(1, -1) if vals.ndim != 2 else vals
+    rows, n = vals.shape
     finite = ~np.isnan(vals)
-    before = np.zeros(n + 1, dtype=np.int64)  # values before each position
-    np.cumsum(finite, out=before[1:])
+    before = np.zeros((rows, n + 1), dtype=np.int64)  # values before each position
+    np.cumsum(finite, axis=1, out=before[:, 1:])
+    per_row = before[:, -1]
+    first = (np.cumsum(per_row) - per_row)[:, None]  # the row's first value in the sequence
     ends = np.arange(n) + ((window - 1) // 2 + 1)  # one past each window's last sample
-    hi = before[np.minimum(ends, n)]  # the windows as ranges of the values, NaN left out
-    lo = before[np.maximum(ends - window, 0)]
+    hi = before[:, np.minimum(ends, n)] + first  # the windows as ranges of the values
+    lo = before[:, np.maximum(ends - window, 0)] + first  # (NaN left out)
     count = hi - lo
     used = count >= min_periods  # (>= 1)
     lo, hi, count = lo[used], hi[used], count[used]
     present = vals[finite]
-    order = np.argsort(present, kind="stable")
+    if rows == 1:
+        order = np.argsort(present, kind="stable")
+    else:
+        order = np.lexsort((present, np.repeat(np.arange(rows), per_row)))
     ranks = np.empty(present.size, dtype=np.int64)
     ranks[order] = np.arange(present.size)
     matrix = _WaveletMatrix(ranks) if count.size else None
