@@ -851,7 +851,9 @@ def _assemble(times: np.ndarray, strong: np.ndarray, bursts: list[list[tuple[flo
     t_in, c_in = slip_times(members), slip_candidates(members)
     b_in = np.repeat(np.arange(len(bursts), dtype=np.int64), [len(m) for m in bursts])
     strong = np.asarray(strong, dtype=np.int64)
-    alone = strong[~np.isin(strong, c_in[c_in >= 0])]  # strong events in no burst
+    taken = np.zeros(times.size, dtype=bool)
+    taken[c_in[c_in >= 0]] = True
+    alone = strong[~taken[strong]]  # strong events in no burst
     t = np.concatenate((t_in, times[alone]))
     c = np.concatenate((c_in, alone))
     b = np.concatenate((b_in, np.full(alone.size, -1, dtype=np.int64)))
