@@ -275,8 +275,8 @@ def _window_peaks(d: np.ndarray, lo: int, hi: int, sep: int) -> np.ndarray:
         keep[j:] &= ~(near & (val[j:] <= val[:-j]))
     # The window's maximum is a local maximum inside it or one of its two ends: a bump on
     # the decaying tail of a larger peak just beyond `sep` is not a slip of its own.
-    ends = np.clip(np.stack([idx - sep, idx + sep]), 0, seg.size - 1)
-    keep &= (val >= seg[ends[0]]) & (val >= seg[ends[1]])
+    keep &= ((val >= seg[np.maximum(idx - sep, 0)])
+             & (val >= seg[np.minimum(idx + sep, seg.size - 1)]))
     peaks = idx[keep] + a
     return peaks[(peaks >= lo) & (peaks < hi)]
 
