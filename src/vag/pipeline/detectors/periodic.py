@@ -409,7 +409,7 @@ def _tidy(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.n
         key = (tuple(members), kind, cut) if memo is not None else None
         kept = memo.get(key) if memo is not None else None
         if kept is None:
-            kept = _tidy_one(members, kind, times, weak, weak_s, scores, rules, split=cut)
+            kept = _tidy_one(members, times, weak, weak_s, scores, rules, split=cut)
             if memo is not None:
                 memo[key] = kept
         out += [list(q) for q in kept]
@@ -417,9 +417,9 @@ def _tidy(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.n
     return out, kinds
 
 
-def _tidy_one(members: list[tuple[float, int]], kind: str, times: np.ndarray,
-              weak: np.ndarray, weak_s: np.ndarray, scores: np.ndarray, rules: PeriodRules,
-              *, split: bool) -> list[list[tuple[float, int]]]:
+def _tidy_one(members: list[tuple[float, int]], times: np.ndarray, weak: np.ndarray,
+              weak_s: np.ndarray, scores: np.ndarray, rules: PeriodRules, *, split: bool,
+              ) -> list[list[tuple[float, int]]]:
     """The pieces `_tidy` keeps of one burst (`split`: cut where it loses its period)."""
     members, period = _on_grid(members, rules)
     members = _off_grid_runs(members, times, weak, scores, rules, period=period)
