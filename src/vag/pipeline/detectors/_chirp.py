@@ -32,13 +32,12 @@ It then adds the slips that no burst has: before, between and after the bursts i
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Iterator
 
 import numpy as np
 from scipy.stats import poisson
 
-from vag.pipeline.detectors.bursts import slip_candidates, slip_times
+from vag.pipeline.detectors.bursts import slip_times
 
 #: Candidates scoring above this many noise sds may be slips of a chirp.
 CHIRP_GATE = 5.0
@@ -290,9 +289,8 @@ def chirp_slips_outside(chirps: list[list[tuple[float, int]]],
     candidate and no slip within half the chirp's gap there. So a chirp adds the slips
     before, between and after the bursts it meets and fills their gaps; inside them their
     own rules count. `busy_s`: `busy_times` of the bursts and the events."""
-    c = np.concatenate([slip_candidates(m) for m in bursts] or [np.empty(0, dtype=np.int64)])
-    taken = set(c[c >= 0].tolist())
-    had = list(itertools.chain.from_iterable(slip_times(m).tolist() for m in bursts))
+    taken = {c for m in bursts for _, c in m if c >= 0}  # (the slips' own ints, no copies)
+    had = [t for m in bursts for t, _ in m]  # (the slips' own floats: no copies of them)
     out: list[list[tuple[float, int]]] = []
     for chirp in chirps:
         t = np.array([m[0] for m in chirp])

@@ -346,6 +346,7 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
     bursts, counted = _join(bursts, counted, times, weak, scores, rules)
     bursts, counted = _tidy(bursts, counted, times, weak, scores, rules, split=False,
                             memo=memo)
+    memo.clear()  # (what it holds is garbage from here on: not at the peak of _assemble)
     # start transients (the period shrinking as the knee speeds up): their slips around
     busy = busy_times(bursts, times[strong])  # where no start transient can begin
     chirps = chirp_slips_outside(chirp_trains(
@@ -406,7 +407,10 @@ def _tidy(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.n
     weak_s = times[weak]
     for members, kind in zip(bursts, counted, strict=True):
         cut = split and kind != "events"  # (a regular run of events is never cut)
-        key = (tuple(members), kind, cut) if memo is not None else None
+        # (the slips' bytes: a tuple of them would keep every slip of every burst alive,
+        # +45 MB on a 2 h session)
+        key = ((slip_times(members).tobytes(), slip_candidates(members).tobytes(), kind, cut)
+               if memo is not None else None)
         kept = memo.get(key) if memo is not None else None
         if kept is None:
             kept = _tidy_one(members, times, weak, weak_s, scores, rules, split=cut)
