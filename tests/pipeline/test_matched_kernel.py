@@ -3,6 +3,8 @@
 ``d[k] = |sum_j y_a[k + j] conj(h[j])| / sum |h|^2``, with ``y_a`` the analytic signal of
 `y` (``scipy.signal.hilbert`` over the FFT length the kernel uses) and zero beyond the
 block: the spectral product and the direct sum must agree to rounding, head and tail.
+The kernel's FFTs are single precision (as the envelope's Hilbert transform): rounding of
+2-3e-7 of the largest d, so the bound is `FLOAT32_TOL` of it.
 """
 
 from __future__ import annotations
@@ -16,6 +18,9 @@ from vag.pipeline.detect import _plan
 from vag.pipeline.detectors.matched import matched_detection, slip_template
 
 MATCHED = load_config().replace("detect", method="matched").detect
+#: Bound on |d - definition| relative to the block's largest d: float32's 6e-8 grown over
+#: log2(m) FFT stages (2-3e-7 measured on these blocks).
+FLOAT32_TOL = 2e-6
 
 
 def _direct(y: np.ndarray, plan) -> np.ndarray:
@@ -35,7 +40,8 @@ def test_matched_detection_is_its_definition(rate, n):
     y = np.random.default_rng(n).standard_normal(n)
     d = matched_detection(y, rate, plan=plan)
     assert d.shape == (n,) and d.dtype == np.float64 and np.all(d >= 0)
-    np.testing.assert_allclose(d, _direct(y, plan), rtol=1e-9, atol=1e-12)
+    ref = _direct(y, plan)
+    np.testing.assert_allclose(d, ref, rtol=0, atol=FLOAT32_TOL * ref.max())
 
 
 @pytest.mark.parametrize("value", [0.0, 1.0])
@@ -44,7 +50,8 @@ def test_matched_detection_empty_silent_constant(value):
     assert matched_detection(np.empty(0), 20000.0, plan=plan).size == 0
     d = matched_detection(np.full(500, value), 20000.0, plan=plan)
     assert np.all(np.isfinite(d)) and np.all(d >= 0)
-    np.testing.assert_allclose(d, _direct(np.full(500, value), plan), atol=1e-9)
+    ref = _direct(np.full(500, value), plan)
+    np.testing.assert_allclose(d, ref, rtol=0, atol=FLOAT32_TOL * max(ref.max(), 1e-300))
 
 
 @pytest.mark.parametrize("n", [3, 300, 6000])

@@ -88,8 +88,22 @@ def matched_detection(y: np.ndarray, sampling_rate: float, *, plan: DetectorPlan
     # y_a is `scipy.signal.hilbert(y, N=m)[:n]`, zero beyond n; output sample k looks
     # forward from k (the peak sits at the onset, not at its end):
     # z[k] = sum_j y_a[k + j] conj(h[j]).
+    try:  # single precision, as the envelope's Hilbert transform (`envelope.py`)
+        with np.errstate(over="raise", invalid="raise"):
+            return _correlate(y, h, energy, needed, np.float32)
+    except FloatingPointError:  # beyond float32's range (an absurd mic scale): float64
+        return _correlate(y, h, energy, needed, np.float64)
+
+
+def _correlate(y: np.ndarray, h: np.ndarray, energy: float, needed: int | None,
+               dtype: type) -> np.ndarray:
+    """`matched_detection`'s d, its FFTs in `dtype` (float32 or float64)."""
+    n = y.size
     m = fft.next_fast_len(n, real=True)
-    half = fft.rfft(y, m)
+    padded = np.empty(m, dtype=dtype)  # zero-padded here: no copy inside `rfft`
+    padded[:n] = y
+    padded[n:] = 0.0
+    half = fft.rfft(padded, overwrite_x=True)
     d = np.empty(n)
     head = max(0, n - h.size + 1)  # z[:head] needs y_a[:n] only: one product of spectra
     if head:
@@ -97,19 +111,22 @@ def matched_detection(y: np.ndarray, sampling_rate: float, *, plan: DetectorPlan
         # the template's conjugate spectrum, in one product: doubling is exact, so
         # half x (2 conj H) is bit for bit (2 half) x conj H; the zero half is not multiplied.
         top = (m + 1) // 2
-        spectrum = np.empty(m, dtype=complex)
+        spectrum = np.empty(m, dtype=half.dtype)
         spectrum[top:] = 0.0  # the negative frequencies (and the Nyquist bin, set below)
-        once, twice = _conj_spectra(h, m)
+        once, twice = _conj_spectra(h, m, half.dtype)
         spectrum[0] = half[0] * once[0]
         np.multiply(half[1:top], twice[1:top], out=spectrum[1:top])
         if m % 2 == 0:
             spectrum[m // 2] = half[m // 2] * once[m // 2]
-        np.abs(fft.ifft(spectrum, overwrite_x=True)[:head], out=d[:head])
+        z = fft.ifft(spectrum, overwrite_x=True)[:head]
+        if not np.isfinite(z).all():  # pocketfft overflows without raising
+            raise FloatingPointError("overflow in the FFT")
+        np.abs(z, out=d[:head])
     if head < n and needed is not None and needed <= head:
         d[head:] = np.nan  # not read by the caller
     elif head < n:  # the last L - 1 outputs see the zeros beyond n: from y_a's own tail
-        rotated = -1j * half  # the Hilbert transform: positive frequencies times -i,
-        rotated[0] = 0.0  # DC and (for even m) the Nyquist bin dropped
+        rotated = -1j * half.astype(complex)  # the Hilbert transform: positive frequencies
+        rotated[0] = 0.0  # times -i, DC and (for even m) the Nyquist bin dropped
         if m % 2 == 0:
             rotated[-1] = 0.0
         tail = y[head:] + 1j * fft.irfft(rotated, m)[head:n]
@@ -119,15 +136,15 @@ def matched_detection(y: np.ndarray, sampling_rate: float, *, plan: DetectorPlan
     return d
 
 
-def _conj_spectra(h: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray]:
-    """conj(FFT) of the template zero-padded to `m`, and twice it (cached: blocks repeat
-    their size)."""
-    return _conj_spectra_cached(h.tobytes(), m)
+def _conj_spectra(h: np.ndarray, m: int, dtype: np.dtype) -> tuple[np.ndarray, np.ndarray]:
+    """conj(FFT) of the template zero-padded to `m`, and twice it, in the complex `dtype`
+    (cached: blocks repeat their size)."""
+    return _conj_spectra_cached(h.tobytes(), m, np.dtype(dtype).str)
 
 
 @lru_cache(maxsize=8)
-def _conj_spectra_cached(h_bytes: bytes, m: int) -> tuple[np.ndarray, np.ndarray]:
-    once = np.conj(fft.fft(np.frombuffer(h_bytes, dtype=complex), m))
+def _conj_spectra_cached(h_bytes: bytes, m: int, dtype: str) -> tuple[np.ndarray, np.ndarray]:
+    once = np.conj(fft.fft(np.frombuffer(h_bytes, dtype=complex), m)).astype(dtype)
     twice = 2 * once
     once.setflags(write=False)
     twice.setflags(write=False)
