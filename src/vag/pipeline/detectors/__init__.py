@@ -1,6 +1,7 @@
 """Slip-transient detectors: the detection functions behind `vag.pipeline.detect`.
 
-Each method turns the band-passed microphone signal of one block into a non-negative
+Each method turns the band-passed microphone signal of one block (or, for a method that
+does the band-pass itself, `Detector.raw_span`, the raw padded span) into a non-negative
 detection function in the signal's own units (an instantaneous amplitude), on which the
 shared engine (`vag.pipeline.detectors._engine`) picks slip events. The registry maps a
 method name to a `Detector`; `vag.pipeline.detect.DETECTORS` is this dict.
@@ -33,6 +34,15 @@ class Detector(NamedTuple):
 
     function: Callable[..., np.ndarray]
     onset_fraction: float | None
+
+    @property
+    def raw_span(self) -> bool:
+        """Whether `function` takes the raw padded span and band-passes it itself (its
+        attribute ``raw_span``): it is then called as ``function(x_ext, sampling_rate, *,
+        plan, needed, at_start, at_end)``, the flags saying whether the span begins (ends)
+        at the recording's first (last) sample. The engine reads it from the function, so
+        a caller that passes the function alone gets the same."""
+        return bool(getattr(self.function, "raw_span", False))
 
 
 #: method name -> `Detector`.

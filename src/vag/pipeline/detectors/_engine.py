@@ -367,10 +367,15 @@ def process_block(x_ext: np.ndarray, ext_start: int, block_start: int, block_sto
     `work` carries buffers from one block to the next (optional; results are the same).
     """
     work = work or Workspace()
-    y = _bandpass(x_ext, plan.sos, work)
     lo, hi = block_start - ext_start, block_stop - ext_start
     # what is read of d: the block, and the peak window beyond its end (`_window_peaks`)
-    d = detection(y, plan.sampling_rate, plan=plan, needed=min(y.size, hi + plan.separation))
+    needed = min(x_ext.size, hi + plan.separation)
+    if getattr(detection, "raw_span", False):  # it band-passes in its own spectrum
+        d = detection(x_ext, plan.sampling_rate, plan=plan, needed=needed,
+                      at_start=ext_start == 0, at_end=ext_start + x_ext.size == n_samples)
+    else:
+        d = detection(_bandpass(x_ext, plan.sos, work), plan.sampling_rate, plan=plan,
+                      needed=needed)
     median, mad = _frame_stats(d[lo:hi], plan.frame_len, work)
     flat = _flat_frames(x_ext, lo, hi, plan.frame_len)
     # the filter and the Hilbert transform ring at the ends of the recording itself

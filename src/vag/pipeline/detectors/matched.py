@@ -6,6 +6,14 @@ oscillator; 219 Hz and xi = 0.27 by default). Correlating the band-passed signal
 the complex template ``h(t) = exp(-xi w_n t) exp(i w_d t)`` is the matched filter for that
 waveform at an unknown phase: in white noise it maximises the signal-to-noise ratio, and
 its magnitude peaks at the transient's onset, with no ripple.
+
+The detector reads the raw span of a block (``matched_detection.raw_span``) and does the
+band-pass in the same spectrum as the correlation: the zero-phase Butterworth band-pass
+(``sosfiltfilt``) has the gain ``|H(f)|^2``, the analytic signal doubles the positive
+frequencies, and the correlation multiplies by ``conj(T(f))``; one real FFT, one product
+with the cached ``2 |H|^2 conj(T)`` and one complex inverse FFT, in single precision (as
+`envelope`'s Hilbert transform: its ~1e-7 relative rounding is far below any noise a
+threshold compares with).
 """
 
 from __future__ import annotations
@@ -22,6 +30,9 @@ if TYPE_CHECKING:
 
 #: Template length in decay time constants 1 / (xi w_n): exp(-5) of the start remains.
 TEMPLATE_TIME_CONSTANTS = 2.0
+#: The analytic band-pass kernel is kept out to where it falls below this fraction of its
+#: peak (for the last outputs of a recording, summed directly).
+KERNEL_LEVEL = 1e-10
 
 
 def slip_template(
@@ -50,102 +61,162 @@ def slip_template(
     return np.exp(-decay * t) * np.exp(1j * w_d * t)
 
 
-def matched_detection(y: np.ndarray, sampling_rate: float, *, plan: DetectorPlan,
-                      needed: int | None = None) -> np.ndarray:
-    """Magnitude of the correlation of `y` with the slip template, in amplitude units.
+def matched_detection(x: np.ndarray, sampling_rate: float, *, plan: DetectorPlan,
+                      needed: int | None = None, at_start: bool = True,
+                      at_end: bool = True) -> np.ndarray:
+    """Magnitude of the correlation of the band-passed `x` with the slip template.
 
     Scaled so that a transient ``A exp(-xi w_n t) cos(w_d t + phi)`` that matches the
-    template gives ``A`` at its onset: ``d[n] = |sum_m y_a[n + m] conj(h[m])| / sum |h|^2``,
-    with ``y_a`` the analytic signal of `y`.
+    template gives ``A`` at its onset: ``d[k] = |sum_j y_a[k + j] conj(h[j])| / sum |h|^2``
+    over ``k + j < n``: ``y_a`` is the analytic signal of the zero-phase band-pass of `x`
+    (the plan's sections forward and back, as ``scipy.signal.sosfiltfilt``), zero beyond
+    the span. Where the span ends at an end of the recording (`at_start`, `at_end`), `x` is
+    continued there as ``sosfiltfilt`` continues it (its odd extension of ``padlen``
+    samples, then the constant that reaches) over `plan.pad` samples, so the band-pass sees
+    no step; elsewhere the span's `plan.pad` of context holds the ring-down of the
+    circular wrap away from the block (`RINGDOWN_LEVEL`).
 
     Parameters
     ----------
-    y : np.ndarray [shape=(n,)]
-        Band-passed microphone signal of one block (mic units).
+    x : np.ndarray [shape=(n,)]
+        Raw microphone signal of one padded block (mic units).
     sampling_rate : float
         Hz.
     plan : DetectorPlan
-        Supplies ``template_frequency_hz`` and ``template_damping_ratio``.
+        Supplies ``sos``, ``pad``, ``template_frequency_hz`` and ``template_damping_ratio``.
     needed : int, optional
         Only ``d[:needed]`` is used (the block engine reads no further than its block's
         end plus the peak window); where that ends before the last L - 1 samples, which
-        see the zeros beyond `y` and take an inverse FFT and a convolution of their own,
-        those are not computed and left NaN. None: all of `d`.
+        see the zeros beyond the span and take a direct sum of their own, those are not
+        computed and left NaN. None: all of `d`.
+    at_start, at_end : bool
+        Whether the span begins (ends) at the recording's first (last) sample.
 
     Returns
     -------
-    np.ndarray [shape=(n,)]
+    np.ndarray [shape=(n,), float64]
         Detection function, mic units, >= 0 (NaN beyond `needed` where not computed).
     """
-    n = y.size
-    if n == 0:
-        return np.empty(0)
+    n = x.size
+    if n < 2:  # nothing to band-pass (as the engine's band-pass of under 2 samples)
+        return np.zeros(n)
     h = slip_template(sampling_rate, frequency_hz=plan.template_frequency_hz,
                       damping_ratio=plan.template_damping_ratio)
-    energy = float(np.sum(np.abs(h) ** 2))
-    # Correlate the analytic signal y_a (not y itself), so the product has no component at
-    # twice the ring frequency: the output is ripple-free with a single peak per slip.
-    # y_a is `scipy.signal.hilbert(y, N=m)[:n]`, zero beyond n; output sample k looks
-    # forward from k (the peak sits at the onset, not at its end):
-    # z[k] = sum_j y_a[k + j] conj(h[j]).
-    try:  # single precision, as the envelope's Hilbert transform (`envelope.py`)
-        with np.errstate(over="raise", invalid="raise"):
-            return _correlate(y, h, energy, needed, np.float32)
-    except FloatingPointError:  # beyond float32's range (an absurd mic scale): float64
-        return _correlate(y, h, energy, needed, np.float64)
-
-
-def _correlate(y: np.ndarray, h: np.ndarray, energy: float, needed: int | None,
-               dtype: type) -> np.ndarray:
-    """`matched_detection`'s d, its FFTs in `dtype` (float32 or float64)."""
-    n = y.size
-    m = fft.next_fast_len(n, real=True)
-    padded = np.empty(m, dtype=dtype)  # zero-padded here: no copy inside `rfft`
-    padded[:n] = y
-    padded[n:] = 0.0
-    half = fft.rfft(padded, overwrite_x=True)
+    sos_key = np.ascontiguousarray(plan.sos, dtype=np.float64).tobytes()
+    left, right = plan.pad * at_start, plan.pad * at_end
+    m = fft.next_fast_len(left + n + right, real=True)
+    buf, scale = _continued(x, left, right, m, plan.sos.shape[0])
     d = np.empty(n)
     head = max(0, n - h.size + 1)  # z[:head] needs y_a[:n] only: one product of spectra
-    if head:
-        # y_a's spectrum (the positive frequencies doubled, the negative ones zero) times
-        # the template's conjugate spectrum, in one product: doubling is exact, so
-        # half x (2 conj H) is bit for bit (2 half) x conj H; the zero half is not multiplied.
-        top = (m + 1) // 2
-        spectrum = np.empty(m, dtype=half.dtype)
-        spectrum[top:] = 0.0  # the negative frequencies (and the Nyquist bin, set below)
-        once, twice = _conj_spectra(h, m, half.dtype)
-        spectrum[0] = half[0] * once[0]
-        np.multiply(half[1:top], twice[1:top], out=spectrum[1:top])
-        if m % 2 == 0:
-            spectrum[m // 2] = half[m // 2] * once[m // 2]
-        z = fft.ifft(spectrum, overwrite_x=True)[:head]
-        if not np.isfinite(z).all():  # pocketfft overflows without raising
-            raise FloatingPointError("overflow in the FFT")
-        np.abs(z, out=d[:head])
-    if head < n and needed is not None and needed <= head:
-        d[head:] = np.nan  # not read by the caller
-    elif head < n:  # the last L - 1 outputs see the zeros beyond n: from y_a's own tail
-        rotated = -1j * half.astype(complex)  # the Hilbert transform: positive frequencies
-        rotated[0] = 0.0  # times -i, DC and (for even m) the Nyquist bin dropped
-        if m % 2 == 0:
-            rotated[-1] = 0.0
-        tail = y[head:] + 1j * fft.irfft(rotated, m)[head:n]
-        d[head:] = np.abs(signal.oaconvolve(tail, np.conj(h[::-1]), mode="full")[
+    tail = head < n and (needed is None or needed > head)
+    if tail:  # the last L - 1 outputs see the zeros beyond the span: a direct sum
+        kernel = _analytic_kernel(sos_key, sampling_rate, plan.pad)
+        y_a = _analytic_part(buf, left + head, left + n, kernel)
+        d[head:] = np.abs(signal.oaconvolve(y_a, np.conj(h[::-1]), mode="full")[
             h.size - 1:h.size - 1 + n - head])
-    d /= energy
+    elif head < n:
+        d[head:] = np.nan  # not read by the caller
+    if head:
+        half = fft.rfft(buf, overwrite_x=True)
+        product = _correlation_spectrum(sos_key, sampling_rate, h.tobytes(), m,
+                                        half.dtype.str)
+        top = product.size  # the negative frequencies and (even m) the Nyquist bin: zero
+        spectrum = np.empty(m, dtype=half.dtype)
+        spectrum[top:] = 0.0
+        with np.errstate(invalid="ignore"):  # NaN in x: NaN out, as through sosfilt
+            np.multiply(half[:top], product, out=spectrum[:top])
+        np.abs(fft.ifft(spectrum, overwrite_x=True)[left:left + head], out=d[:head])
+    d /= scale * float(np.sum(np.abs(h) ** 2))
     return d
 
 
-def _conj_spectra(h: np.ndarray, m: int, dtype: np.dtype) -> tuple[np.ndarray, np.ndarray]:
-    """conj(FFT) of the template zero-padded to `m`, and twice it, in the complex `dtype`
-    (cached: blocks repeat their size)."""
-    return _conj_spectra_cached(h.tobytes(), m, np.dtype(dtype).str)
+#: Mark for the block engine: this detector takes the raw span, not the band-passed one.
+matched_detection.raw_span = True  # type: ignore[attr-defined]
+
+
+def _continued(x: np.ndarray, left: int, right: int, m: int, n_sections: int
+               ) -> tuple[np.ndarray, float]:
+    """`x` scaled into the FFT buffer of length `m`: `left` and `right` samples of
+    ``sosfiltfilt``'s continuation on either side (none where 0), zeros after.
+
+    The buffer holds ``(x - c) * scale``, c the mid-range of `x` and `scale` a power of two
+    that brings its peak near 1: single precision then neither overflows nor loses digits
+    at any mic scale (the band-pass has no gain at DC, so c changes nothing), and the
+    scaling is exact. A non-finite `x` is kept as it is, in float64.
+    """
+    hi, lo = float(x.max()), float(x.min())
+    peak = (hi - lo) / 2
+    if not math.isfinite(peak):
+        buf = np.zeros(m)  # NaN or inf propagate as through the time-domain filter
+        buf[left:left + x.size] = x
+        return buf, 1.0
+    c = lo + peak
+    scale = 2.0 ** -math.frexp(peak)[1] if peak > 0 else 1.0
+    buf = np.empty(m, dtype=np.float32)
+    core = buf[left:left + x.size]
+    np.subtract(x, c, out=core, casting="same_kind")
+    core *= np.float32(scale)
+    n = x.size
+    buf[left + n + right:] = 0.0
+    padlen = min(3 * (2 * n_sections + 1), n - 1)  # sosfiltfilt's default
+    if left:
+        p = min(padlen, left)
+        buf[left - p:left] = 2 * core[0] - core[p:0:-1]
+        buf[:left - p] = buf[left - p]
+    if right:
+        p = min(padlen, right)
+        buf[left + n:left + n + p] = 2 * core[-1] - core[-2:-p - 2:-1]
+        buf[left + n + p:left + n + right] = buf[left + n + p - 1]
+    return buf, scale
+
+
+def _analytic_part(buf: np.ndarray, start: int, stop: int, kernel: np.ndarray
+                   ) -> np.ndarray:
+    """``y_a[start:stop]``: the analytic band-pass of the (circular) buffer, summed directly
+    with the kernel ``g[-W..W]`` (complex128)."""
+    w = kernel.size // 2
+    seg = np.take(buf, np.arange(start - w, stop + w), mode="wrap").astype(np.float64)
+    return (signal.convolve(seg, kernel.real, mode="valid")
+            + 1j * signal.convolve(seg, kernel.imag, mode="valid"))
+
+
+def _band_gain(sos_key: bytes, sampling_rate: float, m: int) -> np.ndarray:
+    """``2 |H(f)|^2`` at the rfft bins 0 .. ceil(m / 2) - 1 of length `m`, DC zeroed: the
+    gain of the zero-phase band-pass with the analytic signal's doubling."""
+    sos = np.frombuffer(sos_key).reshape(-1, 6)
+    top = (m + 1) // 2
+    _, response = signal.sosfreqz(sos, worN=np.arange(top) * (sampling_rate / m),
+                                  fs=sampling_rate)
+    gain = 2 * (response.real**2 + response.imag**2)
+    gain[0] = 0.0
+    return gain
 
 
 @lru_cache(maxsize=8)
-def _conj_spectra_cached(h_bytes: bytes, m: int, dtype: str) -> tuple[np.ndarray, np.ndarray]:
-    once = np.conj(fft.fft(np.frombuffer(h_bytes, dtype=complex), m)).astype(dtype)
-    twice = 2 * once
-    once.setflags(write=False)
-    twice.setflags(write=False)
-    return once, twice
+def _correlation_spectrum(sos_key: bytes, sampling_rate: float, h_bytes: bytes, m: int,
+                          dtype: str) -> np.ndarray:
+    """``2 |H|^2 conj(T)`` over the non-negative frequencies below Nyquist (cached: blocks
+    repeat their length), in the complex `dtype`."""
+    gain = _band_gain(sos_key, sampling_rate, m)
+    template = fft.fft(np.frombuffer(h_bytes, dtype=complex), m)[:gain.size]
+    out = (gain * np.conj(template)).astype(dtype)
+    out.setflags(write=False)
+    return out
+
+
+@lru_cache(maxsize=8)
+def _analytic_kernel(sos_key: bytes, sampling_rate: float, pad: int) -> np.ndarray:
+    """The analytic zero-phase band-pass's impulse response ``g[-W..W]`` (complex), cut
+    where it stays below `KERNEL_LEVEL` of its peak (W < `pad`, the context that holds
+    the band-pass's ring-down both ways)."""
+    m = fft.next_fast_len(8 * pad)
+    spectrum = np.zeros(m, dtype=complex)
+    gain = _band_gain(sos_key, sampling_rate, m)
+    spectrum[:gain.size] = gain
+    g = np.fft.fftshift(fft.ifft(spectrum))
+    above = np.flatnonzero(np.abs(g) > KERNEL_LEVEL * np.abs(g).max())
+    centre = m // 2
+    w = max(centre - above[0], above[-1] - centre)
+    out = g[centre - w:centre + w + 1]
+    out.setflags(write=False)
+    return out
