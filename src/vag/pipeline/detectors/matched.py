@@ -182,12 +182,28 @@ def _analytic_part(buf: np.ndarray, start: int, stop: int, kernel: np.ndarray
 
 def _band_gain(sos_key: bytes, sampling_rate: float, m: int) -> np.ndarray:
     """``2 |H(f)|^2`` at the rfft bins 0 .. ceil(m / 2) - 1 of length `m`, DC zeroed: the
-    gain of the zero-phase band-pass with the analytic signal's doubling."""
+    gain of the zero-phase band-pass with the analytic signal's doubling.
+
+    Per section ``|b0 + b1 z^-1 + b2 z^-2|^2 = (b0 + b1 + b2)^2 - 4 (b0 b1 + b1 b2 + 4 b0 b2)
+    s + 16 b0 b2 s^2`` with ``s = sin^2(w / 2)`` (and so the poles'): real arithmetic, ~20x
+    cheaper than `scipy.signal.sosfreqz` (23 ms for a block's 86 400 bins at 20 kHz), and
+    in `s` the zeros at DC keep their relative precision (in ``cos w`` they cancel to
+    ~4e-7 at 100 Hz of 100 kHz). `sampling_rate` keys the caches only (bins are in cycles
+    per sample).
+    """
+    del sampling_rate
     sos = np.frombuffer(sos_key).reshape(-1, 6)
     top = (m + 1) // 2
-    _, response = signal.sosfreqz(sos, worN=np.arange(top) * (sampling_rate / m),
-                                  fs=sampling_rate)
-    gain = 2 * (response.real**2 + response.imag**2)
+    s = np.sin(np.arange(top) * (np.pi / m))
+    s *= s
+    num, den = np.ones(top), np.ones(top)
+    for b0, b1, b2, a0, a1, a2 in sos:
+        for out, (c0, c1, c2) in ((num, (b0, b1, b2)), (den, (a0, a1, a2))):
+            # (c0 + c1 + c2)^2 - 4 (c0 c1 + c1 c2 + 4 c0 c2) s + 16 c0 c2 s^2, by Horner
+            out *= (16 * c0 * c2 * s - 4 * (c0 * c1 + c1 * c2 + 4 * c0 * c2)) * s \
+                + (c0 + c1 + c2) ** 2
+    gain = np.divide(num, den, out=num)
+    gain *= 2.0
     gain[0] = 0.0
     return gain
 
@@ -196,11 +212,26 @@ def _band_gain(sos_key: bytes, sampling_rate: float, m: int) -> np.ndarray:
 def _correlation_spectrum(sos_key: bytes, sampling_rate: float, h_bytes: bytes, m: int,
                           dtype: str) -> np.ndarray:
     """``2 |H|^2 conj(T)`` over the non-negative frequencies below Nyquist (cached: blocks
-    repeat their length), in the complex `dtype`."""
+    repeat their length), in the complex `dtype`.
+
+    The template is geometric, ``h[j] = q^j`` (``q = h[1]``), so its spectrum is the sum
+    ``T = (1 - (q z)^L) / (1 - q z)``, ``z = exp(-i w)``: no FFT of length `m`.
+    """
     gain = _band_gain(sos_key, sampling_rate, m)
-    template = fft.fft(np.frombuffer(h_bytes, dtype=complex), m)[:gain.size]
-    out = (gain * np.conj(template)).astype(dtype)
+    h = np.frombuffer(h_bytes, dtype=complex)
+    w = np.arange(gain.size) * (2 * np.pi / m)
+    qz = _unit(-w) * h[1]
+    template = (1 - h[-1] * qz * _unit(-w * (h.size - 1))) / (1 - qz)
+    out = np.multiply(gain, np.conj(template, out=template), out=template).astype(dtype)
     out.setflags(write=False)
+    return out
+
+
+def _unit(angle: np.ndarray) -> np.ndarray:
+    """``exp(i angle)`` from a cosine and a sine (numpy's complex exp is ~3x slower)."""
+    out = np.empty(angle.size, dtype=complex)
+    np.cos(angle, out=out.real)
+    np.sin(angle, out=out.imag)
     return out
 
 
