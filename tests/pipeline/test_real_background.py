@@ -363,3 +363,37 @@ def test_off_grid_runs_puts_the_grid_back_across_missed_slips():
 def test_weak_peaks_in_the_empty_slots_of_a_regular_run_are_no_slips(snr_db):
     _assert_no_false_event(*_injected_run("novag15", 2.5, 1.3087849717741527, snr_db),
                            recall=0.99)
+
+
+def test_octave_above_doubles_a_period_whose_odd_slots_are_the_backgrounds():
+    from vag.pipeline.detectors.periodic import _octave_above
+
+    rules = _rules()
+    rng = np.random.default_rng(5)
+    period = 0.01744  # 1.5 mm/s
+    slips = 1.0 + period * np.arange(40) + rng.uniform(-0.0003, 0.0003, 40)
+    found = np.sort(np.delete(slips, [5, 6, 17, 30]))
+    stray = slips[12] + 0.5 * period  # the recording's event half-way between two slips
+    t = np.sort(np.append(found, stray))
+    # numbered on P / 2 (the local period that the stray's two half gaps gave): the odd
+    # slots hold only the stray, so the period is P
+    assert _octave_above(t, t, rules, period=period / 2) == pytest.approx(period, rel=0.01)
+    # a train of that half period whose missed slips do not depend on their parity stays
+    half = 1.0 + 0.5 * period * np.arange(80)
+    kept = np.sort(rng.choice(half, 50, replace=False))
+    assert _octave_above(kept, kept, rules, period=period / 2) == pytest.approx(
+        period / 2, rel=0.01)
+    # and so does a train found in every slot
+    assert _octave_above(slips, slips, rules, period=period) == pytest.approx(period, rel=0.01)
+
+
+# A run of benchmarks/eval_real_background.py (`--seed 2`): the recording's own events
+# half-way between two slips of a 1.5 mm/s train made its local period P / 2, and the fills
+# put an inferred slip half-way in its one-period gaps (8 false events, all inferred, before
+# `periodic._octave_above`).
+def test_inferred_slips_are_not_put_half_way_between_the_slips():
+    false, ev, inj = _injected_run("novag1", 1.5, 1.0575625848007857, 0.0)
+    assert int(false.sum()) <= 1, ev.times_s[false]
+    truth = inj.breakaway_s
+    span = ev.in_burst & (ev.times_s >= inj.start_s - 0.01) & (ev.times_s <= inj.end_s + 0.01)
+    assert abs(int(span.sum()) - truth.size) <= max(3, 0.05 * truth.size)

@@ -423,8 +423,8 @@ def _refit_inferred(members: list[tuple[float, int]], times: np.ndarray, weak: n
     piece = list(members[:f[0]])
     start = 0
     for q, p0 in zip(runs.tolist(), guess.tolist(), strict=True):
-        p = _fitted_grid(tf[max(0, q - WINDOW_GAPS):q + WINDOW_GAPS + 2], weak_s, rules,
-                         period=p0)[0]
+        p = _octave_above(tf[max(0, q - WINDOW_GAPS):q + WINDOW_GAPS + 2], weak_s, rules,
+                          period=p0)
         r = (tf[q + 1] - tf[q]) / p if np.isfinite(p) else np.nan
         k = int(np.rint(r)) if np.isfinite(r) else 0
         piece += members[f[start]:f[q] + 1]
@@ -658,6 +658,40 @@ def _fitted_grid(t: np.ndarray, weak_s: np.ndarray, rules: PeriodRules, *,
             return fit
         p = slope / 2
     return float(p), fit[1], fit[2], np.nan
+
+
+def _octave_above(t: np.ndarray, weak_s: np.ndarray, rules: PeriodRules, *,
+                  period: float | None = None) -> float:
+    """The period of the found slips at times `t` (sorted) of a stretch of a train: that
+    of `_fitted_grid`, or twice it where the grid's odd slots are the background's.
+
+    One event of the recording half-way between two slips splits a one-period gap into two
+    halves, and in a window of 2 `WINDOW_GAPS` + 1 gaps those two cost the train's period
+    more than `OCTAVE_SLACK` of the explained gaps: `harmonic_period` then takes P / 2, and
+    the fills put an inferred slip half-way in every gap (novag1 at 1.5 mm/s of the
+    real-background benchmark, ``--seed 2``: 8 false events, 6 of them inferred). Numbered
+    on the fitted period p (the first found slip at 0), a train of period p holds gated
+    candidates (times `weak_s`, sorted) in its odd slots as often as in its even ones: which
+    of its slips are missed does not depend on their parity. A train of period 2 p has its
+    slips in the even slots only, and its odd slots (the half-way slots of the 2 p grid)
+    hold what the background puts there. So the period is 2 p where the odd slots hold
+    gated candidates less than ``min_found_fraction`` as often as the even ones (the share
+    by which a burst's missed slots must show weaker peaks), the pitch tracker's check an
+    octave above; only over at least `WINDOW_GAPS` odd slots.
+    """
+    p, first, _, _ = _fitted_grid(t, weak_s, rules, period=period)
+    ts = np.asarray(t, dtype=float)
+    if not np.isfinite(p) or ts.size < 3 or not weak_s.size:
+        return p
+    n = np.concatenate(([0.0], np.cumsum(np.maximum(np.rint(np.diff(ts) / p), 1.0))))
+    slots = first + np.arange(n[-1] + 1) * p
+    if slots.size < 2 * WINDOW_GAPS + 1:
+        return p
+    w = min(rules.slot_tolerance_s, rules.period_tolerance * p)
+    j = np.minimum(np.searchsorted(weak_s, slots - w), weak_s.size - 1)
+    held = (weak_s[j] >= slots - w) & (weak_s[j] <= slots + w)
+    odd, even = np.mean(held[1::2]), np.mean(held[::2])
+    return 2 * p if odd < rules.min_found_fraction * even else p
 
 
 def _join(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.ndarray,
