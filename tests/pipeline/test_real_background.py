@@ -298,6 +298,29 @@ def test_fitted_grid_numbers_the_slips_and_checks_an_octave_below():
     assert _fitted_grid(t2, odd, rules)[0] == pytest.approx(0.009)
 
 
+
+def test_fitted_grid_keeps_no_phase_across_a_gap_of_no_whole_number_of_periods():
+    from vag.pipeline.detectors.periodic import _fitted_grid
+
+    rules = _rules()
+    period = 0.02628  # a train seen at three times its 8.76 ms period (3.5 mm/s)
+    # found slips three periods apart, then eleven (3.67 of the grid's periods), then three
+    n = np.concatenate((np.arange(0, 12, 3), 11 + np.arange(9, 21, 3))) / 3
+    t = 2.0 + n * period
+    p, first, last, _ = _fitted_grid(t, np.array([]), rules)
+    # numbered across that gap as four, the one line bent the period to 0.96 of it
+    assert p == pytest.approx(period, rel=1e-6)
+    assert first == pytest.approx(t[0]) and last == pytest.approx(t[-1])
+
+
+# A run of benchmarks/eval_real_background.py (3.5 mm/s, 0 dB): two periodicity bursts of a
+# train seen at three times its period, eleven true periods apart, joined on that bent
+# period with three inferred slips, two of them 2.6-3.8 ms off (`periodic._fitted_grid`)
+def test_no_slips_are_inferred_on_a_period_bent_by_a_gap():
+    false, ev, inj = _injected_run("novag49", 3.5, 1.5768522468650323, 0.0)
+    assert int(false.sum()) <= 1, ev.times_s[false]
+    assert int(np.sum(false & ev.inferred)) == 0, ev.times_s[false & ev.inferred]
+
 # Runs of benchmarks/eval_real_background.py (`--seed 1` and `--seed 2`) in which two
 # background peaks of the recording (a transient and its echo, 11-14 noise sds) sat
 # between two slips of a regular train, each no whole number of periods from them while the

@@ -626,7 +626,10 @@ def _fitted_grid(t: np.ndarray, weak_s: np.ndarray, rules: PeriodRules, *,
     them (`harmonic_period`) numbers the slips (n = the running sum of round(gap / P)),
     and the period and phase are the least-squares line of time over that number: one
     phase for the whole stretch, not re-phased at each slip (at 2 kHz, 5 mm/s, a slip's
-    onset jitters by up to 0.2 periods). Where every other slip is missed, P is twice the
+    onset jitters by up to 0.2 periods). A gap that is no whole number of P (by more than
+    `OFF_GRID`, of P and then of the period so fitted) is not numbered across: the
+    stretches on either side keep their own phases and share the period
+    (`_piecewise_grid`). Where every other slip is missed, P is twice the
     period (the gaps are even multiples of it): when the half-way slots of that grid hold
     gated candidates (times `weak_s`, sorted) as often as a burst's missed slots must
     (``min_found_fraction``), the period is P / 2, as a pitch tracker checks an octave
@@ -641,23 +644,67 @@ def _fitted_grid(t: np.ndarray, weak_s: np.ndarray, rules: PeriodRules, *,
     for _ in range(2):  # the period, then at most one octave below
         if not np.isfinite(p):
             return np.nan, np.nan, np.nan, np.nan
-        n = np.concatenate(([0.0], np.cumsum(np.maximum(np.rint(gaps / p), 1.0))))
+        q = p
+        for _ in range(2):  # numbered on p, then on the period of the stretches if split
+            r = gaps / q
+            n = np.concatenate(([0.0], np.cumsum(np.maximum(np.rint(r), 1.0))))
+            # a gap that is no whole number of periods (by more than `OFF_GRID`) leaves the
+            # phase across it open: the stretches on either side share the period only
+            seg = np.concatenate(([0], np.cumsum((np.rint(r) < 1)
+                                                 | (np.abs(r - np.rint(r)) > OFF_GRID))))
+            if seg[-1] == 0 or n[-1] < 2:
+                break
+            phase, end, q, half = _piecewise_grid(ts, n, seg)
+            if not np.isfinite(q):
+                return fit
         if n[-1] < 2:
             return fit
-        dn = n - n.mean()  # the least-squares line of time over n
-        slope = float(dn @ (ts - ts.mean()) / (dn @ dn))
-        phase = float(ts.mean() - slope * n.mean())
-        half = phase + (np.arange(n[-1]) + 0.5) * slope  # the slots half-way
+        if seg[-1] == 0:
+            dn = n - n.mean()  # the least-squares line of time over n
+            slope = float(dn @ (ts - ts.mean()) / (dn @ dn))
+            phase = float(ts.mean() - slope * n.mean())
+            end = phase + slope * n[-1]
+            half = phase + (np.arange(n[-1]) + 0.5) * slope  # the slots half-way
+        else:
+            slope = q
         w = min(rules.slot_tolerance_s, rules.period_tolerance * slope / 2)
         j = np.searchsorted(weak_s, half - w)
         share = float(np.mean((j < weak_s.size)
                               & (weak_s[np.minimum(j, weak_s.size - 1)] <= half + w))
-                      ) if weak_s.size else 0.0
-        fit = (float(slope), float(phase), float(phase + slope * n[-1]), share)
+                      ) if weak_s.size and half.size else 0.0
+        fit = (float(slope), float(phase), float(end), share)
         if share < rules.min_found_fraction or slope / 2 < rules.min_period_s:
             return fit
         p = slope / 2
     return float(p), fit[1], fit[2], np.nan
+
+
+def _piecewise_grid(t: np.ndarray, n: np.ndarray, seg: np.ndarray,
+                    ) -> tuple[float, float, float, np.ndarray]:
+    """(phase, end, period, half-way slots) of one period fitted over stretches of found
+    slips (times `t`, numbers `n`, stretch `seg`, non-decreasing from 0) that each keep
+    their own phase: the least-squares period of time over n within the stretches, the
+    grid's time at the first and the last slip (of their own stretches), and the half-way
+    slots inside the stretches. NaN for the period where no stretch holds two slips.
+
+    A train whose slips are missed across a gap of 3.63 of its periods (novag49 at
+    3.5 mm/s, 0 dB: found slips of a periodicity burst three periods apart, then eleven)
+    numbered as if the gap were 4 bends the one line to 0.91 of the period, and a join
+    across the gap then inferred slips on that wrong period (2 false events)."""
+    cnt = np.bincount(seg).astype(float)
+    n_bar = np.bincount(seg, n) / cnt
+    t_bar = np.bincount(seg, t) / cnt
+    dn = n - n_bar[seg]
+    den = float(dn @ dn)
+    if den == 0:
+        return np.nan, np.nan, np.nan, np.empty(0)
+    slope = float(dn @ (t - t_bar[seg]) / den)
+    a = t_bar - slope * n_bar  # each stretch's phase
+    m = np.arange(n[-1])
+    i = np.searchsorted(n, m, side="right") - 1  # the found slip at or before slot m
+    inside = seg[i] == seg[np.minimum(i + 1, n.size - 1)]
+    half = a[seg[i[inside]]] + (m[inside] + 0.5) * slope
+    return float(a[0]), float(a[seg[-1]] + slope * n[-1]), slope, half
 
 
 def _octave_above(t: np.ndarray, weak_s: np.ndarray, rules: PeriodRules, *,
