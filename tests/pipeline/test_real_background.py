@@ -317,7 +317,7 @@ def test_fitted_grid_keeps_no_phase_across_a_gap_of_no_whole_number_of_periods()
 # train seen at three times its period, eleven true periods apart, joined on that bent
 # period with three inferred slips, two of them 2.6-3.8 ms off (`periodic._fitted_grid`)
 def test_no_slips_are_inferred_on_a_period_bent_by_a_gap():
-    false, ev, inj = _injected_run("novag49", 3.5, 1.5768522468650323, 0.0)
+    false, ev, _ = _injected_run("novag49", 3.5, 1.5768522468650323, 0.0)
     assert int(false.sum()) <= 1, ev.times_s[false]
     assert int(np.sum(false & ev.inferred)) == 0, ev.times_s[false & ev.inferred]
 
