@@ -52,8 +52,10 @@ def test_counts_short_by_the_missed_patch_slips_but_no_false_ones(drift_patchy):
                           start_skip_s=config.count.crepitus_skip_s)
     n_true = np.asarray(truth["motion_n_cycles"])
     ratio = counts.n_cycles / n_true
-    # measured 0.65 and 0.66 (1006 of 1552, 1082 of 1638): the weak slips in the patches
-    assert ((ratio > 0.6) & (ratio < 0.72)).all(), (counts.n_cycles, n_true)
+    # measured 0.71 and 0.73 (1100 of 1552, 1199 of 1638; 0.65 and 0.66, 1006 and 1082,
+    # before the periodicity went on from the bursts on the gated peaks): the weak slips in
+    # the patches
+    assert ((ratio > 0.66) & (ratio < 0.78)).all(), (counts.n_cycles, n_true)
     assert counts.crepitus.all()
     slips = np.sort(np.asarray(truth["slip_times_s"]))
     found = np.sort(events.times_s[events.in_burst])
@@ -150,3 +152,18 @@ def test_patch_stretch_cut_out_of_a_run_is_counted_by_periodicity(tmp_path):
     ok = np.abs(counts.n_cycles - n_trains) <= np.maximum(3, 0.05 * n_trains)
     assert ok[long].all(), (counts.n_cycles, n_trains)
     assert counts.crepitus[long].all()
+
+
+def test_long_patchy_motion_counted_on_from_its_bursts(tmp_path):
+    """Session 2003 of ``--first-seed 2000``: a 48 s motion at 1.6 deg/s with 3017 slips of
+    trains, runs of 80-670 patch slips at 12 ms scoring 4-5.5 noise sds between its
+    threshold bursts: above ``gate_sigma`` but only 4-10 per 0.25 s frame above the
+    periodicity gate, fewer than ``periodicity_min_events``, so no frame there was measured
+    (1345 counted on main of 42a1fd6). The periodicity now goes on from each burst on the
+    gated peaks (`periodic._anchored_stretches`): within max(3, 5 %), no false crepitus."""
+    counts, n_trains, crepitus = _held_out_session(tmp_path, 2003, first_seed=2000)
+    long = n_trains > 3000
+    assert long.sum() == 1, n_trains
+    ok = np.abs(counts.n_cycles - n_trains) <= np.maximum(3, 0.05 * n_trains)
+    assert ok[long].all(), (counts.n_cycles, n_trains)
+    assert not (counts.crepitus & ~crepitus).any(), (counts.crepitus, crepitus)

@@ -264,6 +264,8 @@ def test_periodicity_bursts_equal_the_loop(seed):
     for covered in ([], [tuple(s) for s in spans], [(times[0], times[-1])]):
         got = periodic._periodicity_bursts(times, seeds, weak, scores, RULES, covered)
         ref = _periodicity_bursts_loop(times, seeds, weak, scores, RULES, covered)
-        assert got == ref
+        # the seeds' stretches first; those going on from them and from `covered` on the
+        # gated peaks (`_anchored_stretches`) only add to them
+        assert got[:len(ref)] == ref
         if seed == 0 and not covered:
             assert got  # the train is found

@@ -29,6 +29,9 @@ detection function with its score: peak minus noise baseline, in robust noise sc
    autocorrelation of the peaks scoring above ``periodicity_gate_sigma`` finds stretches
    with a period most peaks share (`_periodicity_bursts`); their slips are the peaks on
    that grid with the empty slots filled as in 4, so the count integrates the slip rate;
+   from each burst found so far the periodicity goes on, frame by frame, on the peaks
+   above ``gate_sigma`` (a friction patch's slips, too weak for the periodicity gate,
+   `_anchored_stretches`), beyond chance (`_beyond_chance`);
 7. *clean-up* (`_tidy`): found slips off a burst's grid leave it (`_on_grid`,
    `_off_grid_runs`), a burst counted by its period is cut where it loses the period
    (`_split_off_period`), each run of inferred slips is checked against one phase fitted
@@ -49,6 +52,7 @@ import itertools
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.stats import binom
 
 from vag.pipeline.detectors._chirp import busy_times, chirp_slips_outside, chirp_trains
 from vag.pipeline.detectors.bursts import irregularity
@@ -71,6 +75,9 @@ OFF_GRID = 0.25
 #: gated candidate (the background fills ~5 % of slots on the real recordings; a train
 #: seen at twice its period fills 25-40 % of them at 0-3 dB).
 QUIET_HALF_SLOTS = 0.1
+#: A frame measured on the gated peaks (too few above ``periodicity_gate_sigma``) is
+#: periodic only when peaks at random share its lag this rarely, over all lags tried.
+PERIODICITY_CHANCE = 1e-4
 
 
 @dataclass(frozen=True)
@@ -833,6 +840,33 @@ def _frame_period(t: np.ndarray, rules: PeriodRules) -> tuple[float, float]:
     an autocorrelation of the event train. Of lags explaining nearly as many events, the
     shortest is taken (2 P explains fewer: the slip after next must also be seen).
     """
+    cand, share, lags, hit = _lag_shares(t, rules)
+    if cand.size == 0:
+        return float("nan"), 0.0
+    j = int(np.argmax(share))
+    best = float(share[j])
+    near_best = np.flatnonzero(share >= best - OCTAVE_SLACK)
+    return _refined_lag(int(near_best[0]), cand, share, lags, hit)
+
+
+def _gated_frame_period(t: np.ndarray, rules: PeriodRules) -> tuple[float, float]:
+    """(period, share) of one frame of gated peaks: the shortest lag that at least
+    ``periodicity_min_fraction`` of them share, else `_frame_period`'s. Unlike the best
+    share, this is the fundamental: the share of a long lag is taken over the frame's first
+    peaks only, so in a patch the best is often a multiple (104 ms = 9 P at 11.6 ms with a
+    share of 1.0 over 8 peaks, 0.8 for P over 16)."""
+    cand, share, lags, hit = _lag_shares(t, rules)
+    if cand.size == 0:
+        return float("nan"), 0.0
+    ok = np.flatnonzero(share >= rules.periodicity_min_fraction)
+    j = int(ok[0]) if ok.size else int(np.argmax(share))
+    return _refined_lag(j, cand, share, lags, hit)
+
+
+def _lag_shares(t: np.ndarray, rules: PeriodRules,
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(candidate lags, sorted; their shares of events with a successor that lag later;
+    the lags to the next 8 events per event; which of those hit each candidate)."""
     n = t.size
     lags = np.full((n, 8), np.nan)
     for j in range(1, min(9, n)):
@@ -843,19 +877,20 @@ def _frame_period(t: np.ndarray, rules: PeriodRules) -> tuple[float, float]:
     step = 0.25 * rules.slot_tolerance_s
     cand = np.unique(np.round(cand / step)) * step
     if cand.size == 0:
-        return float("nan"), 0.0
+        return cand, cand, lags, np.zeros((0, n, 8), dtype=bool)
     tol = np.minimum(rules.slot_tolerance_s, rules.period_tolerance * cand)
     hit = np.abs(lags[None, :, :] - cand[:, None, None]) <= tol[:, None, None]
     # an event near the frame's end cannot show its successor: count only those that could
     eligible = (t[None, :] <= t[-1] - cand[:, None] + tol[:, None])
     share = (hit.any(axis=2) & eligible).sum(axis=1) / np.maximum(eligible.sum(axis=1), 1)
     share = np.where(eligible.sum(axis=1) >= rules.periodicity_min_events // 2, share, 0.0)
-    j = int(np.argmax(share))
-    best = float(share[j])
-    near_best = np.flatnonzero(share >= best - OCTAVE_SLACK)
-    j = int(near_best[0])
+    return cand, share, lags, hit
+
+
+def _refined_lag(j: int, cand: np.ndarray, share: np.ndarray, lags: np.ndarray,
+                 hit: np.ndarray) -> tuple[float, float]:
+    """(the median of the lags that hit candidate `j`, its share)."""
     sel = hit[j].any(axis=1)
-    # refine: the median of the matching lags
     lag = lags[sel][hit[j][sel]]
     return float(np.median(lag)) if lag.size else float(cand[j]), float(share[j])
 
@@ -894,6 +929,21 @@ def _periodicity_bursts(times: np.ndarray, seeds: np.ndarray, weak: np.ndarray,
         period, share = _frame_period(wt[i:j], rules)
         if share >= rules.periodicity_min_fraction:
             frames.append((float(a), float(a + win), period))
+    stretches = _stretches(frames, rules)
+    out = _stretch_slips(stretches, times, seeds, weak, scores, rules)
+    # a friction patch's slips (half as strong) score 4-5 sds: too few pass the periodicity
+    # gate for a frame to be measured, but the gated peaks show the train where it goes on
+    # from a burst (`_anchored_stretches`)
+    anchors = [*covered, *((m[0][0], m[-1][0]) for m in out)]
+    low = _anchored_stretches(times[weak], rules, anchors)
+    out += _stretch_slips(low, times, weak, weak, scores, rules, gated=True)
+    return out
+
+
+def _stretches(frames: list[tuple[float, float, float]], rules: PeriodRules,
+               ) -> list[list[tuple[float, float, float]]]:
+    """Consecutive periodic frames (start, end, period) of one period (within twice
+    ``period_tolerance``), in stretches."""
     stretches: list[list[tuple[float, float, float]]] = []
     for f in frames:
         if stretches and f[0] <= stretches[-1][-1][1] and abs(
@@ -901,6 +951,16 @@ def _periodicity_bursts(times: np.ndarray, seeds: np.ndarray, weak: np.ndarray,
             stretches[-1].append(f)
         else:
             stretches.append([f])
+    return stretches
+
+
+def _stretch_slips(stretches: list[list[tuple[float, float, float]]], times: np.ndarray,
+                   seeds: np.ndarray, weak: np.ndarray, scores: np.ndarray, rules: PeriodRules,
+                   *, gated: bool = False) -> list[list[tuple[float, int]]]:
+    """The slips of each stretch: its `seeds` on the period's grid, the empty slots filled
+    from `weak` (`_fill`); a stretch whose slots are mostly empty is dropped. `gated`: the
+    seeds are the gated peaks themselves, so the share of found slips is taken over all."""
+    wt = times[seeds]
     out = []
     for st in stretches:
         a, b = st[0][0], st[-1][1]
@@ -911,10 +971,15 @@ def _periodicity_bursts(times: np.ndarray, seeds: np.ndarray, weak: np.ndarray,
         centres = np.array([0.5 * (f[0] + f[1]) for f in st])
         local = np.interp(t, centres, [f[2] for f in st])
         # the gated candidates on the grid: with a neighbour one period before or after
-        d = np.abs(t[:, None] - t[None, :])
         tol = np.minimum(rules.slot_tolerance_s, rules.period_tolerance * local)
-        on = (np.abs(d - local[:, None]) <= tol[:, None]).any(axis=1)
+        on = _has_neighbour(t, local, tol)
         idx, t, local = idx[on], t[on], local[on]
+        if gated:
+            tol = tol[on]
+            phase = _in_phase(t, local)
+            idx, t, local, tol = idx[phase], t[phase], local[phase], tol[phase]
+            keep = _chained_ends(t, local, tol)
+            idx, t, local = idx[keep], t[keep], local[keep]
         if idx.size < rules.min_events:
             continue
         members: list[tuple[float, int]] = []
@@ -929,8 +994,182 @@ def _periodicity_bursts(times: np.ndarray, seeds: np.ndarray, weak: np.ndarray,
                 members += fill
                 slots += fill
         members.append((float(t[-1]), int(idx[-1])))
+        if gated:
+            slots = members
         found = sum(1 for _, c in slots if c >= 0)
         if slots and found < rules.min_found_fraction * len(slots):
             continue
         out.append(members)
     return out
+
+
+def _has_neighbour(t: np.ndarray, lag: np.ndarray, tol: np.ndarray) -> np.ndarray:
+    """Which of the times `t` (sorted) have another within `tol` of `lag` before or after
+    (|(|t_n - t_j|) - lag_n| <= tol_n, each), in linear time: the few candidates of each
+    from `searchsorted` on slightly widened bounds, then that test itself (at 2 kHz the
+    onsets, the periods and the tolerance share the 0.5 ms grid, so the bounds are often
+    hit exactly and only the test's own rounding decides)."""
+    out = np.zeros(t.size, dtype=bool)
+    eps = 1e-9
+    for sign in (1.0, -1.0):
+        lo = np.searchsorted(t, t + sign * lag - tol - eps, side="left")
+        hi = np.searchsorted(t, t + sign * lag + tol + eps, side="right")
+        for k in range(int((hi - lo).max(initial=0))):
+            j = np.minimum(lo + k, t.size - 1)
+            out |= (lo + k < hi) & (np.abs(np.abs(t - t[j]) - lag) <= tol)
+    return out
+
+
+def _in_phase(t: np.ndarray, local: np.ndarray) -> np.ndarray:
+    """Which peaks (times `t`, sorted; `local` period each) share the phase of the
+    `WINDOW_GAPS` peaks on either side: the median of their distances in periods, each
+    less its whole number, within `OFF_GRID`. The gated peaks of a weak train hold, beside
+    its slips, peaks 0.3 periods from them (echoes at 2-3 ms at 5 mm/s, 2 kHz), which
+    chain into a period of their own at a stretch's ends."""
+    n = t.size
+    pad = np.full(WINDOW_GAPS, np.nan)
+    padded = np.concatenate((pad, t, pad))
+    around = np.lib.stride_tricks.sliding_window_view(padded, 2 * WINDOW_GAPS + 1)
+    around = np.delete(around, WINDOW_GAPS, axis=1)  # not the peak itself
+    d = (t[:, None] - around) / local[:, None]
+    frac = d - np.rint(d)
+    if n < 2:
+        return np.ones(n, dtype=bool)
+    return np.abs(np.nanmedian(frac, axis=1)) <= OFF_GRID
+
+
+def _chained_ends(t: np.ndarray, local: np.ndarray, tol: np.ndarray) -> slice:
+    """The peaks (times `t`, sorted; `local` period and `tol` each) from the first that has
+    peaks one and two periods after it to the last that has them one and two periods before
+    it. A stretch measured on the gated peaks goes on as long as its frames are periodic,
+    so its first and last frames reach beyond the train (the background before a knee
+    starts, weak peaks between its first slips); the background has a peak one period on
+    by chance (~15 % at 4 sds), two in a row rarely."""
+    def has(at: np.ndarray) -> np.ndarray:
+        return (np.searchsorted(t, at + tol, side="right")
+                > np.searchsorted(t, at - tol, side="left"))
+
+    head = np.flatnonzero(has(t + local) & has(t + 2 * local))
+    tail = np.flatnonzero(has(t - local) & has(t - 2 * local))
+    if head.size == 0 or tail.size == 0:
+        return slice(0, 0)
+    return slice(int(head[0]), int(tail[-1]) + 1)
+
+
+def _anchored_stretches(gated_s: np.ndarray, rules: PeriodRules,
+                        anchors: list[tuple[float, float]],
+                        ) -> list[list[tuple[float, float, float]]]:
+    """Stretches of periodic frames measured on the gated peaks (times `gated_s`, sorted)
+    that go on from a burst (`anchors`: the spans of the bursts found so far): from each
+    anchor's end forward and from its start backward, frame by frame (half overlapping),
+    while a frame overlaps no anchor and no stretch taken before, and either is periodic at
+    the period before it (`_gated_period`: at first the train's over the anchor's last or
+    first frame, else the lag searched for) or is the first of a gap of one frame that is
+    not (a speed step, a few missed slips). A frame needs ``periodicity_min_events`` // 2
+    gated peaks; it may hold any number of seeds (those above the periodicity gate: a
+    frame where they showed no period for `_frame_period`, a multiple of it, is measured
+    again here).
+
+    Only from a burst: the background's gated peaks (4 sds) share some lag by chance, and
+    a stretch started anywhere makes false trains of them (branch issue-13q: a false
+    crepitus in `eval_accuracy.py`, 0 dB false events 49 -> 57 on real backgrounds); a
+    train that fades into a patch goes on with the period it had.
+    """
+    win = rules.periodicity_window_s
+    hop = win / 2
+    if gated_s.size < rules.periodicity_min_events or not anchors:
+        return []
+    starts = np.arange(gated_s[0], gated_s[-1], hop)
+    n_gated = (np.searchsorted(gated_s, starts + win) - np.searchsorted(gated_s, starts))
+    lo_a = np.sort(np.array([a for a, _ in anchors]))
+    hi_a = np.sort(np.array([b for _, b in anchors]))
+    # a frame overlaps an anchor when some anchor starts before its end and ends after its
+    # start (anchors may nest: counted with both sorted ends)
+    overlap = (np.searchsorted(lo_a, starts + win, side="right")
+               - np.searchsorted(hi_a, starts, side="left")) > 0
+    enough = n_gated >= rules.periodicity_min_events // 2
+    taken: set[int] = set()
+    out: list[list[tuple[float, float, float]]] = []
+    for a, b in sorted(anchors):
+        first = int(np.searchsorted(starts, b, side="right"))  # first frame after the end
+        last = int(np.searchsorted(starts + win, a, side="left")) - 1  # last before the start
+        for n0, step, edge in ((first, 1, b), (last, -1, a)):
+            frames: list[tuple[float, float, float]] = []
+            # the period the train had at the anchor's edge, where it shows one
+            i, j = np.searchsorted(gated_s, sorted((edge, edge - step * win)))
+            p, share = _gated_frame_period(gated_s[i:j], rules)
+            n, prev, misses = n0, p if share >= rules.periodicity_min_fraction else np.nan, 0
+            while 0 <= n < starts.size and not overlap[n] and n not in taken:
+                i, j = np.searchsorted(gated_s, [starts[n], starts[n] + win])
+                p = _gated_period(gated_s[i:j], prev, rules) if enough[n] else np.nan
+                if not frames and enough[n] and not p > 0:  # the anchor's period ends: search
+                    p = _gated_period(gated_s[i:j], np.nan, rules)
+                if p > 0:
+                    frames.append((float(starts[n]), float(starts[n] + win), p))
+                    taken.add(n)
+                    prev, misses = p, 0
+                elif not prev > 0 or misses:
+                    break
+                else:
+                    misses += 1  # one frame of a gap (a speed step, a few missed slips)
+                n += step
+            if not frames:
+                continue
+            out.append(frames[::step])
+    return out
+
+
+def _gated_period(t: np.ndarray, prev: float, rules: PeriodRules) -> float:
+    """The period of one frame of gated peaks (times `t`), NaN where it is not periodic
+    beyond chance: with no period before (`prev` NaN), the shortest lag that
+    ``periodicity_min_fraction`` of them share (`_gated_frame_period`), its chance
+    corrected for the lags tried; else the share of the period before (refined to the
+    median of the lags that hit it), with no lag searched."""
+    if not prev > 0:
+        period, share = _gated_frame_period(t, rules)
+        n_lags = None
+    else:
+        period, share = _share_at(t, prev, rules)
+        n_lags = 1.0
+    if share < rules.periodicity_min_fraction or not _beyond_chance(t, period, share, rules,
+                                                                    n_lags=n_lags):
+        return float("nan")
+    return period
+
+
+def _share_at(t: np.ndarray, lag: float, rules: PeriodRules) -> tuple[float, float]:
+    """(the median of the lags near `lag`, the share of the events of a frame, times `t`,
+    that could show a successor that `lag` later and do, among their next 8)."""
+    n = t.size
+    lags = np.full((n, 8), np.nan)
+    for j in range(1, min(9, n)):
+        lags[:n - j, j - 1] = t[j:] - t[:-j]
+    tol = min(rules.slot_tolerance_s, rules.period_tolerance * lag)
+    hit = np.abs(lags - lag) <= tol
+    eligible = t <= t[-1] - lag + tol
+    m = int(np.count_nonzero(eligible))
+    if m < rules.periodicity_min_events // 2:
+        return lag, 0.0
+    return (float(np.median(lags[hit])) if hit.any() else lag,
+            float(np.count_nonzero(hit.any(axis=1) & eligible) / m))
+
+
+def _beyond_chance(t: np.ndarray, period: float, share: float, rules: PeriodRules, *,
+                   n_lags: float | None = None) -> bool:
+    """Whether a frame's share of peaks (times `t`) with a successor one `period` later (of
+    those that could show one) is beyond what peaks at random give: a Poisson train at the
+    frame's rate has a peak within the tolerance of a lag with p0 = 1 - exp(-2 tol rate);
+    the share's binomial tail, times the number of lag windows `_frame_period` chose from,
+    must be below `PERIODICITY_CHANCE` (dense gated peaks share some lag by chance);
+    `n_lags` given: that many lags tried instead."""
+    if not np.isfinite(period):
+        return False
+    win = rules.periodicity_window_s
+    tol = min(rules.slot_tolerance_s, rules.period_tolerance * period)
+    m = int(np.count_nonzero(t <= t[-1] - period + tol))
+    if m == 0:
+        return False
+    p0 = -np.expm1(-2 * tol * t.size / win)
+    if n_lags is None:
+        n_lags = max((win / 2 - rules.min_period_s) / (2 * tol), 1.0)
+    return float(binom.sf(round(share * m) - 1, m, p0)) * n_lags <= PERIODICITY_CHANCE
