@@ -1094,6 +1094,8 @@ def _anchored_stretches(gated_s: np.ndarray, rules: PeriodRules,
         first = int(np.searchsorted(starts, b, side="right"))  # first frame after the end
         last = int(np.searchsorted(starts + win, a, side="left")) - 1  # last before the start
         for n0, step, edge in ((first, 1, b), (last, -1, a)):
+            if not (0 <= n0 < starts.size) or overlap[n0] or n0 in taken:
+                continue  # no frame to walk on (the cost: `_frame_period` per anchor)
             frames: list[tuple[float, float, float]] = []
             # the period the train had at the anchor's edge, where it shows one
             i, j = np.searchsorted(gated_s, sorted((edge, edge - step * win)))
