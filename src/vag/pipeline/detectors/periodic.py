@@ -1210,12 +1210,16 @@ def _anchored_stretches(gated_s: np.ndarray, rules: PeriodRules,
                - np.searchsorted(hi_a, starts, side="left")) > 0
     enough = n_gated >= rules.periodicity_min_events // 2
     taken: set[int] = set()
+    # walks that found nothing, by (first frame, direction, edge): nested bursts share an
+    # edge, and a walk that took no frame leaves `taken` as it was, so it would again
+    failed: set[tuple[int, int, float]] = set()
     out: list[list[tuple[float, float, float]]] = []
     for a, b in sorted(anchors):
         first = int(np.searchsorted(starts, b, side="right"))  # first frame after the end
         last = int(np.searchsorted(starts + win, a, side="left")) - 1  # last before the start
         for n0, step, edge in ((first, 1, b), (last, -1, a)):
-            if not (0 <= n0 < starts.size) or overlap[n0] or n0 in taken:
+            if (not (0 <= n0 < starts.size) or overlap[n0] or n0 in taken
+                    or (n0, step, edge) in failed):
                 continue  # no frame to walk on (the cost: `_frame_period` per anchor)
             frames: list[tuple[float, float, float]] = []
             # the period the train had at the anchor's edge, where it shows one
@@ -1225,8 +1229,8 @@ def _anchored_stretches(gated_s: np.ndarray, rules: PeriodRules,
             while 0 <= n < starts.size and not overlap[n] and n not in taken:
                 i, j = np.searchsorted(gated_s, [starts[n], starts[n] + win])
                 p = _gated_period(gated_s[i:j], prev, rules) if enough[n] else np.nan
-                if not frames and enough[n] and not p > 0:  # the anchor's period ends: search
-                    p = _gated_period(gated_s[i:j], np.nan, rules)
+                if not frames and enough[n] and not p > 0 and prev > 0:
+                    p = _gated_period(gated_s[i:j], np.nan, rules)  # the edge's period ends
                 if p > 0:
                     frames.append((float(starts[n]), float(starts[n] + win), p))
                     taken.add(n)
@@ -1237,6 +1241,7 @@ def _anchored_stretches(gated_s: np.ndarray, rules: PeriodRules,
                     misses += 1  # one frame of a gap (a speed step, a few missed slips)
                 n += step
             if not frames:
+                failed.add((n0, step, edge))
                 continue
             out.append(frames[::step])
     return out
