@@ -110,7 +110,7 @@ def matched_detection(x: np.ndarray, sampling_rate: float, *, plan: DetectorPlan
     head = max(0, n - h.size + 1)  # z[:head] needs y_a[:n] only: one product of spectra
     tail = head < n and (needed is None or needed > head)
     if tail:  # the last L - 1 outputs see the zeros beyond the span: a direct sum
-        kernel = _analytic_kernel(sos_key, sampling_rate, plan.pad)
+        kernel = _analytic_kernel(sos_key, plan.pad)
         y_a = _analytic_part(buf, left + head, left + n, kernel)
         d[head:] = np.abs(signal.oaconvolve(y_a, np.conj(h[::-1]), mode="full")[
             h.size - 1:h.size - 1 + n - head])
@@ -118,8 +118,7 @@ def matched_detection(x: np.ndarray, sampling_rate: float, *, plan: DetectorPlan
         d[head:] = np.nan  # not read by the caller
     if head:
         half = fft.rfft(buf, overwrite_x=True)
-        product = _correlation_spectrum(sos_key, sampling_rate, h.tobytes(), m,
-                                        half.dtype.str)
+        product = _correlation_spectrum(sos_key, h.tobytes(), m, half.dtype.str)
         top = product.size  # the negative frequencies and (even m) the Nyquist bin: zero
         spectrum = np.empty(m, dtype=half.dtype)
         spectrum[top:] = 0.0
@@ -180,7 +179,7 @@ def _analytic_part(buf: np.ndarray, start: int, stop: int, kernel: np.ndarray
             + 1j * signal.convolve(seg, kernel.imag, mode="valid"))
 
 
-def _band_gain(sos_key: bytes, sampling_rate: float, m: int) -> np.ndarray:
+def _band_gain(sos_key: bytes, m: int) -> np.ndarray:
     """``2 |H(f)|^2`` at the rfft bins 0 .. ceil(m / 2) - 1 of length `m`, DC zeroed: the
     gain of the zero-phase band-pass with the analytic signal's doubling.
 
@@ -188,10 +187,8 @@ def _band_gain(sos_key: bytes, sampling_rate: float, m: int) -> np.ndarray:
     s + 16 b0 b2 s^2`` with ``s = sin^2(w / 2)`` (and so the poles'): real arithmetic, ~20x
     cheaper than `scipy.signal.sosfreqz` (23 ms for a block's 86 400 bins at 20 kHz), and
     in `s` the zeros at DC keep their relative precision (in ``cos w`` they cancel to
-    ~4e-7 at 100 Hz of 100 kHz). `sampling_rate` keys the caches only (bins are in cycles
-    per sample).
+    ~4e-7 at 100 Hz of 100 kHz). The bins are in cycles per sample: no sampling rate.
     """
-    del sampling_rate
     sos = np.frombuffer(sos_key).reshape(-1, 6)
     top = (m + 1) // 2
     s = np.sin(np.arange(top) * (np.pi / m))
@@ -209,15 +206,15 @@ def _band_gain(sos_key: bytes, sampling_rate: float, m: int) -> np.ndarray:
 
 
 @lru_cache(maxsize=8)
-def _correlation_spectrum(sos_key: bytes, sampling_rate: float, h_bytes: bytes, m: int,
-                          dtype: str) -> np.ndarray:
+def _correlation_spectrum(sos_key: bytes, h_bytes: bytes, m: int, dtype: str
+                          ) -> np.ndarray:
     """``2 |H|^2 conj(T)`` over the non-negative frequencies below Nyquist (cached: blocks
     repeat their length), in the complex `dtype`.
 
     The template is geometric, ``h[j] = q^j`` (``q = h[1]``), so its spectrum is the sum
     ``T = (1 - (q z)^L) / (1 - q z)``, ``z = exp(-i w)``: no FFT of length `m`.
     """
-    gain = _band_gain(sos_key, sampling_rate, m)
+    gain = _band_gain(sos_key, m)
     h = np.frombuffer(h_bytes, dtype=complex)
     w = np.arange(gain.size) * (2 * np.pi / m)
     qz = _unit(-w) * h[1]
@@ -236,13 +233,13 @@ def _unit(angle: np.ndarray) -> np.ndarray:
 
 
 @lru_cache(maxsize=8)
-def _analytic_kernel(sos_key: bytes, sampling_rate: float, pad: int) -> np.ndarray:
+def _analytic_kernel(sos_key: bytes, pad: int) -> np.ndarray:
     """The analytic zero-phase band-pass's impulse response ``g[-W..W]`` (complex), cut
     where it stays below `KERNEL_LEVEL` of its peak (W < `pad`, the context that holds
     the band-pass's ring-down both ways)."""
     m = fft.next_fast_len(8 * pad)
     spectrum = np.zeros(m, dtype=complex)
-    gain = _band_gain(sos_key, sampling_rate, m)
+    gain = _band_gain(sos_key, m)
     spectrum[:gain.size] = gain
     g = np.fft.fftshift(fft.ifft(spectrum))
     above = np.flatnonzero(np.abs(g) > KERNEL_LEVEL * np.abs(g).max())
