@@ -524,7 +524,7 @@ def _trim(members: list[tuple[float, int]], scores: np.ndarray, rules: PeriodRul
     found = c >= 0
     if not found.any():
         return []
-    floor = EDGE_SCORE_FRACTION * median(scores[c[found]])  # `_edge_floor`
+    floor = _edge_floor(scores, c[found])
     solid = np.flatnonzero(found & (scores[np.maximum(c, 0)] >= floor)).tolist()
     if not solid:
         return []
@@ -540,10 +540,10 @@ def _trim(members: list[tuple[float, int]], scores: np.ndarray, rules: PeriodRul
     return members[solid[lo]:solid[hi] + 1] if lo < hi else []
 
 
-def _edge_floor(scores: np.ndarray, found: list[int]) -> float:
+def _edge_floor(scores: np.ndarray, found: list[int] | np.ndarray) -> float:
     """The least score of a slip followed beyond a train's edge (`EDGE_SCORE_FRACTION` of
     the median score of the train's `found` slips next to it)."""
-    return EDGE_SCORE_FRACTION * float(np.median(scores[found])) if found else -np.inf
+    return EDGE_SCORE_FRACTION * median(scores[found]) if len(found) else -np.inf
 
 
 def _on_grid(members: list[tuple[float, int]], rules: PeriodRules,
@@ -596,7 +596,7 @@ def _off_grid_runs(members: list[tuple[float, int]], times: np.ndarray, weak: np
     (`_on_grid`'s)."""
     if len(members) < 5:
         return members
-    t = np.fromiter((m[0] for m in members), dtype=float, count=len(members))
+    t = slip_times(members)
     gaps = np.diff(t)
     if period is None:
         period = local_periods(gaps, rules)
@@ -608,8 +608,7 @@ def _off_grid_runs(members: list[tuple[float, int]], times: np.ndarray, weak: np
     if np.count_nonzero(off[1:-1]) < 2:  # the commonest case: no stretch to look at
         return members
     cum = np.concatenate(([0.0], np.cumsum(gaps)))
-    found_cum = np.concatenate(([0], np.cumsum(np.fromiter(
-        (m[1] >= 0 for m in members), dtype=bool, count=len(members)))))
+    found_cum = np.concatenate(([0], np.cumsum(slip_candidates(members) >= 0)))
     spans: list[tuple[int, int, int]] = []  # (first gap, last gap + 1, whole periods)
     for size in (2, 3):  # every stretch of that many gaps at once
         a = np.arange(1, gaps.size - size)
@@ -633,8 +632,7 @@ def _off_grid_runs(members: list[tuple[float, int]], times: np.ndarray, weak: np
         # the evidence for the grid (as for any burst's missed slips): weaker peaks in its
         # slots, but only in those the slips taken out do not mask (a candidate is the
         # largest peak within `min_period_s`, ``min_separation_ms``, of it)
-        ft = np.array([m[0] for m in fill])
-        c = np.array([m[1] for m in fill])
+        ft, c = slip_times(fill), slip_candidates(fill)
         seen = np.abs(ft[:, None] - t[None, a + 1:b]).min(axis=1) > rules.min_period_s
         if np.sum(c[seen] >= 0) < rules.min_found_fraction * np.sum(seen):
             continue  # random events across a gap that happens to be whole
@@ -907,7 +905,7 @@ def _burst(rt: np.ndarray, idx: np.ndarray, k: np.ndarray, fits: np.ndarray,
         # of the gated peaks in its slots only those as strong as the train's slips can be
         # (`_edge_floor`, as beyond its edges: where the slots show no train, the weak
         # peaks in them are the background's)
-        floor = _edge_floor(scores, idx.tolist())
+        floor = _edge_floor(scores, idx)
         own = set(events)  # (a set: a run holds up to thousands of events)
         members = [m for m in members if m[1] >= 0 and (m in own or scores[m[1]] >= floor)]
         slots = []
@@ -989,9 +987,7 @@ def _lag_shares(t: np.ndarray, rules: PeriodRules,
     """(candidate lags, sorted; their shares of events with a successor that lag later;
     the lags to the next 8 events per event; which of those hit each candidate)."""
     n = t.size
-    lags = np.full((n, 8), np.nan)
-    for j in range(1, min(9, n)):
-        lags[:n - j, j - 1] = t[j:] - t[:-j]
+    lags = _next_lags(t)
     limit = rules.periodicity_window_s / 2
     cand = lags[np.isfinite(lags) & (lags >= rules.min_period_s) & (lags <= limit)]
     # lags within a quarter of the slot tolerance are one candidate (refined below)
@@ -1006,6 +1002,16 @@ def _lag_shares(t: np.ndarray, rules: PeriodRules,
     share = (hit.any(axis=2) & eligible).sum(axis=1) / np.maximum(eligible.sum(axis=1), 1)
     share = np.where(eligible.sum(axis=1) >= rules.periodicity_min_events // 2, share, 0.0)
     return cand, share, lags, hit
+
+
+def _next_lags(t: np.ndarray) -> np.ndarray:
+    """The lags from each of the times `t` (sorted) to the next 8 [shape=(n, 8)], NaN where
+    there are fewer."""
+    n = t.size
+    lags = np.full((n, 8), np.nan)
+    for j in range(1, min(9, n)):
+        lags[:n - j, j - 1] = t[j:] - t[:-j]
+    return lags
 
 
 def _refined_lag(j: int, cand: np.ndarray, share: np.ndarray, lags: np.ndarray,
@@ -1147,15 +1153,14 @@ def _in_phase(t: np.ndarray, local: np.ndarray) -> np.ndarray:
     less its whole number, within `OFF_GRID`. The gated peaks of a weak train hold, beside
     its slips, peaks 0.3 periods from them (echoes at 2-3 ms at 5 mm/s, 2 kHz), which
     chain into a period of their own at a stretch's ends."""
-    n = t.size
+    if t.size < 2:
+        return np.ones(t.size, dtype=bool)
     pad = np.full(WINDOW_GAPS, np.nan)
     padded = np.concatenate((pad, t, pad))
     around = np.lib.stride_tricks.sliding_window_view(padded, 2 * WINDOW_GAPS + 1)
     around = np.delete(around, WINDOW_GAPS, axis=1)  # not the peak itself
     d = (t[:, None] - around) / local[:, None]
     frac = d - np.rint(d)
-    if n < 2:
-        return np.ones(n, dtype=bool)
     return np.abs(np.nanmedian(frac, axis=1)) <= OFF_GRID
 
 
@@ -1268,10 +1273,7 @@ def _gated_period(t: np.ndarray, prev: float, rules: PeriodRules) -> float:
 def _share_at(t: np.ndarray, lag: float, rules: PeriodRules) -> tuple[float, float]:
     """(the median of the lags near `lag`, the share of the events of a frame, times `t`,
     that could show a successor that `lag` later and do, among their next 8)."""
-    n = t.size
-    lags = np.full((n, 8), np.nan)
-    for j in range(1, min(9, n)):
-        lags[:n - j, j - 1] = t[j:] - t[:-j]
+    lags = _next_lags(t)
     tol = min(rules.slot_tolerance_s, rules.period_tolerance * lag)
     hit = np.abs(lags - lag) <= tol
     eligible = t <= t[-1] - lag + tol
