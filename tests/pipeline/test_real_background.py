@@ -298,7 +298,6 @@ def test_fitted_grid_numbers_the_slips_and_checks_an_octave_below():
     assert _fitted_grid(t2, odd, rules)[0] == pytest.approx(0.009)
 
 
-
 def test_fitted_grid_keeps_no_phase_across_a_gap_of_no_whole_number_of_periods():
     from vag.pipeline.detectors.periodic import _fitted_grid
 
@@ -320,6 +319,7 @@ def test_no_slips_are_inferred_on_a_period_bent_by_a_gap():
     false, ev, _ = _injected_run("novag49", 3.5, 1.5768522468650323, 0.0)
     assert int(false.sum()) <= 1, ev.times_s[false]
     assert int(np.sum(false & ev.inferred)) == 0, ev.times_s[false & ev.inferred]
+
 
 # Runs of benchmarks/eval_real_background.py (`--seed 1` and `--seed 2`) in which two
 # background peaks of the recording (a transient and its echo, 11-14 noise sds) sat
