@@ -200,3 +200,90 @@ def test_running_rows_equal_each_row_alone(seed):
         assert np.array_equal(got_m[r], running_median(rows[r], window,
                                                        min_periods=min_periods),
                               equal_nan=True)
+
+
+def _next_lags_loop(t):
+    """`periodic._next_lags` as it was (a slice assignment per lag)."""
+    n = t.size
+    lags = np.full((n, 8), np.nan)
+    for j in range(1, min(9, n)):
+        lags[:n - j, j - 1] = t[j:] - t[:-j]
+    return lags
+
+
+def _lag_shares_before(t, rules):
+    """`periodic._lag_shares` as it was (np.unique, np.round, the methods' reductions)."""
+    n = t.size
+    lags = _next_lags_loop(t)
+    limit = rules.periodicity_window_s / 2
+    cand = lags[np.isfinite(lags) & (lags >= rules.min_period_s) & (lags <= limit)]
+    step = 0.25 * rules.slot_tolerance_s
+    cand = np.unique(np.round(cand / step)) * step
+    if cand.size == 0:
+        return cand, cand, lags, np.zeros((0, n, 8), dtype=bool)
+    tol = np.minimum(rules.slot_tolerance_s, rules.period_tolerance * cand)
+    hit = np.abs(lags[None, :, :] - cand[:, None, None]) <= tol[:, None, None]
+    eligible = (t[None, :] <= t[-1] - cand[:, None] + tol[:, None])
+    share = (hit.any(axis=2) & eligible).sum(axis=1) / np.maximum(eligible.sum(axis=1), 1)
+    share = np.where(eligible.sum(axis=1) >= rules.periodicity_min_events // 2, share, 0.0)
+    return cand, share, lags, hit
+
+
+def _refined_lag_before(j, cand, share, lags, hit):
+    sel = hit[j].any(axis=1)
+    lag = lags[sel][hit[j][sel]]
+    return float(np.median(lag)) if lag.size else float(cand[j]), float(share[j])
+
+
+def _share_at_before(t, lag, rules):
+    lags = _next_lags_loop(t)
+    tol = min(rules.slot_tolerance_s, rules.period_tolerance * lag)
+    hit = np.abs(lags - lag) <= tol
+    eligible = t <= t[-1] - lag + tol
+    m = int(np.count_nonzero(eligible))
+    if m < rules.periodicity_min_events // 2:
+        return lag, 0.0
+    return (float(np.median(lags[hit])) if hit.any() else lag,
+            float(np.count_nonzero(hit.any(axis=1) & eligible) / m))
+
+
+def _frames_of_peaks(seed):
+    """Frames of gated peak times as `_periodicity_bursts` measures: trains (jittered, on
+    a 2 kHz or 20 kHz grid: ties) with missed slips, background, both, a few peaks."""
+    rng = np.random.default_rng(seed)
+    win = RULES.periodicity_window_s
+    for n_train in (0, 1, 2, 5, 9, 12, 28, 60):
+        for grid in (2000, 20_000):
+            period = rng.uniform(0.004, 0.03)
+            start = rng.uniform(0, 1)
+            train = start + np.arange(n_train) * period
+            train = train[rng.random(n_train) > rng.uniform(0, 0.4)]  # missed slips
+            train += rng.normal(0, 0.0003, train.size)
+            noise = start + rng.uniform(0, win, int(rng.integers(0, 30)))
+            t = np.sort(np.concatenate((train, noise)))
+            yield np.round(t * grid) / grid
+
+
+@pytest.mark.parametrize("seed", range(8))
+@pytest.mark.parametrize("method", ["envelope", "matched"])
+def test_lag_kernels_equal_what_they_replace(seed, method):
+    """`_next_lags`, `_lag_shares`, `_refined_lag` (through `_frame_period` and
+    `_gated_frame_period`) and `_share_at`, bit for bit against the code they replace."""
+    rules = _period_rules(_resolve(method, {}))
+    for t in _frames_of_peaks(seed):
+        assert np.array_equal(periodic._next_lags(t), _next_lags_loop(t), equal_nan=True)
+        got, want = periodic._lag_shares(t, rules), _lag_shares_before(t, rules)
+        for a, b in zip(got, want, strict=True):
+            assert a.dtype == b.dtype and a.tobytes() == b.tobytes()
+        cand, share, lags, hit = want
+        for j in range(cand.size):
+            assert periodic._refined_lag(j, *got) == _refined_lag_before(j, *want)
+        if cand.size:
+            near = np.flatnonzero(share >= share.max() - periodic.OCTAVE_SLACK)[0]
+            assert periodic._frame_period(t, rules) == _refined_lag_before(near, *want)
+            ok = np.flatnonzero(share >= rules.periodicity_min_fraction)
+            j = int(ok[0]) if ok.size else int(np.argmax(share))
+            assert periodic._gated_frame_period(t, rules) == _refined_lag_before(j, *want)
+        for lag in [*cand[:5].tolist(), 0.009, 0.0123456]:
+            if t.size:
+                assert periodic._share_at(t, lag, rules) == _share_at_before(t, lag, rules)

@@ -986,21 +986,28 @@ def _lag_shares(t: np.ndarray, rules: PeriodRules,
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(candidate lags, sorted; their shares of events with a successor that lag later;
     the lags to the next 8 events per event; which of those hit each candidate)."""
+    # (a few dozen events per frame, hundreds of frames per stream: the cost is the number
+    # of numpy calls, so the ufuncs themselves, and np.unique as sort and compare)
     n = t.size
     lags = _next_lags(t)
     limit = rules.periodicity_window_s / 2
-    cand = lags[np.isfinite(lags) & (lags >= rules.min_period_s) & (lags <= limit)]
+    cand = lags[(lags >= rules.min_period_s) & (lags <= limit)]  # (NaN is neither)
     # lags within a quarter of the slot tolerance are one candidate (refined below)
     step = 0.25 * rules.slot_tolerance_s
-    cand = np.unique(np.round(cand / step)) * step
+    cand = np.sort(np.rint(cand / step))
     if cand.size == 0:
         return cand, cand, lags, np.zeros((0, n, 8), dtype=bool)
+    cand = cand[np.concatenate(([True], cand[1:] != cand[:-1]))] * step
     tol = np.minimum(rules.slot_tolerance_s, rules.period_tolerance * cand)
-    hit = np.abs(lags[None, :, :] - cand[:, None, None]) <= tol[:, None, None]
+    hit = lags - cand[:, None, None]
+    hit = np.abs(hit, out=hit) <= tol[:, None, None]
     # an event near the frame's end cannot show its successor: count only those that could
-    eligible = (t[None, :] <= t[-1] - cand[:, None] + tol[:, None])
-    share = (hit.any(axis=2) & eligible).sum(axis=1) / np.maximum(eligible.sum(axis=1), 1)
-    share = np.where(eligible.sum(axis=1) >= rules.periodicity_min_events // 2, share, 0.0)
+    eligible = t <= (t[-1] - cand + tol)[:, None]
+    n_eligible = np.add.reduce(eligible, axis=1)
+    # (an event's 8 hits are 8 bytes: any of them is the uint64 of them nonzero)
+    share = (np.add.reduce((hit.view(np.uint64)[:, :, 0] != 0) & eligible, axis=1)
+             / np.maximum(n_eligible, 1))
+    share[n_eligible < rules.periodicity_min_events // 2] = 0.0
     return cand, share, lags, hit
 
 
@@ -1008,18 +1015,19 @@ def _next_lags(t: np.ndarray) -> np.ndarray:
     """The lags from each of the times `t` (sorted) to the next 8 [shape=(n, 8)], NaN where
     there are fewer."""
     n = t.size
-    lags = np.full((n, 8), np.nan)
-    for j in range(1, min(9, n)):
-        lags[:n - j, j - 1] = t[j:] - t[:-j]
-    return lags
+    padded = np.empty(n + 8)
+    padded[:n] = t
+    padded[n:] = np.nan
+    # row i: padded[i + 1:i + 9] (a strided view; `sliding_window_view` costs 3x the rest)
+    return np.ndarray((n, 8), buffer=padded, offset=padded.itemsize,
+                      strides=(padded.itemsize, padded.itemsize)) - t[:, None]
 
 
 def _refined_lag(j: int, cand: np.ndarray, share: np.ndarray, lags: np.ndarray,
                  hit: np.ndarray) -> tuple[float, float]:
     """(the median of the lags that hit candidate `j`, its share)."""
-    sel = hit[j].any(axis=1)
-    lag = lags[sel][hit[j][sel]]
-    return float(np.median(lag)) if lag.size else float(cand[j]), float(share[j])
+    lag = lags[hit[j]]
+    return median(lag) if lag.size else float(cand[j]), float(share[j])
 
 
 def _periodicity_bursts(times: np.ndarray, seeds: np.ndarray, weak: np.ndarray,
@@ -1280,8 +1288,9 @@ def _share_at(t: np.ndarray, lag: float, rules: PeriodRules) -> tuple[float, flo
     m = int(np.count_nonzero(eligible))
     if m < rules.periodicity_min_events // 2:
         return lag, 0.0
-    return (float(np.median(lags[hit])) if hit.any() else lag,
-            float(np.count_nonzero(hit.any(axis=1) & eligible) / m))
+    near = lags[hit]
+    return (median(near) if near.size else lag,
+            float(np.count_nonzero((hit.view(np.uint64)[:, 0] != 0) & eligible) / m))
 
 
 def _beyond_chance(t: np.ndarray, period: float, share: float, rules: PeriodRules, *,
