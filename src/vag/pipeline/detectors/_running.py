@@ -120,9 +120,15 @@ def _windows(values: np.ndarray, window: int, min_periods: int
 
     def select(k1: np.ndarray, k2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         assert matrix is not None
-        both = matrix.kth(np.concatenate((lo, lo)), np.concatenate((hi, hi)),
-                          np.concatenate((k1, k2)))
-        return ordered[both[:lo.size]], ordered[both[lo.size:]]
+        # a k2 equal to its k1 (a median's odd count) is not selected again
+        other = np.flatnonzero(k2 != k1)
+        both = ordered[matrix.kth(np.concatenate((lo, lo[other])),
+                                  np.concatenate((hi, hi[other])),
+                                  np.concatenate((k1, k2[other])))]
+        first = both[:lo.size]
+        second = first.copy()
+        second[other] = both[lo.size:]
+        return first, second
 
     return used, count, select
 
@@ -142,11 +148,11 @@ class _WaveletMatrix:
         self.zeros_before: list[tuple[np.ndarray, int]] = []  # per level, top first
         seq = ranks.astype(np.int32)
         for level in reversed(range(max(1, (m - 1).bit_length()))):
-            one = (seq >> level) & 1 == 1
+            zero = (seq & (1 << level)) == 0
             zeros = np.zeros(m + 1, dtype=np.int32)
-            np.cumsum(~one, out=zeros[1:])
+            np.cumsum(zero, out=zeros[1:])
             self.zeros_before.append((zeros, int(zeros[-1])))
-            seq = np.concatenate((seq[~one], seq[one]))
+            seq = np.concatenate((seq[zero], seq[~zero]))
         self.last = seq  # the ranks in the order the last level leaves them
 
     def kth(self, lo: np.ndarray, hi: np.ndarray, k: np.ndarray) -> np.ndarray:
@@ -155,9 +161,9 @@ class _WaveletMatrix:
         ends = np.concatenate((lo, hi)).astype(np.int32)  # both ends of each range
         k = k.astype(np.int32)
         for zeros, total in self.zeros_before:
-            z = zeros[ends]
+            z = zeros.take(ends)  # (take: indexing converts the int32 indices first)
             n_zeros = z[q:] - z[:q]
             one = k >= n_zeros
             k -= n_zeros * one
             ends = np.where(np.concatenate((one, one)), ends + (total - z), z)
-        return self.last[ends[:q]]
+        return self.last.take(ends[:q])
