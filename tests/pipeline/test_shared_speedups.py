@@ -275,7 +275,7 @@ def test_lag_kernels_equal_what_they_replace(seed, method):
         got, want = periodic._lag_shares(t, rules), _lag_shares_before(t, rules)
         for a, b in zip(got, want, strict=True):
             assert a.dtype == b.dtype and a.tobytes() == b.tobytes()
-        cand, share, lags, hit = want
+        cand, share = want[:2]
         for j in range(cand.size):
             assert periodic._refined_lag(j, *got) == _refined_lag_before(j, *want)
         if cand.size:
@@ -287,3 +287,21 @@ def test_lag_kernels_equal_what_they_replace(seed, method):
         for lag in [*cand[:5].tolist(), 0.009, 0.0123456]:
             if t.size:
                 assert periodic._share_at(t, lag, rules) == _share_at_before(t, lag, rules)
+
+
+def test_resolved_section_is_validated_once_and_as_before():
+    """`detect._resolve` keeps the validated section per values: the same values give the
+    same (frozen) section; 1, 1.0 and True stay apart (a boolean is refused as before)."""
+    from vag import config as _config
+    from vag.errors import ParameterError
+
+    a = _resolve("envelope", {"threshold_sigma": 5, "min_burst_events": 4})
+    b = _resolve("envelope", {"min_burst_events": 4, "threshold_sigma": 5})
+    assert a is b
+    assert a == _config.section("detect", method="envelope", threshold_sigma=5,
+                                min_burst_events=4)
+    assert _resolve("envelope", {"threshold_sigma": 5.0}).threshold_sigma == 5.0
+    with pytest.raises(ParameterError):
+        _resolve("envelope", {"min_burst_events": True})
+    with pytest.raises(ParameterError, match="unknown detection parameter 'nope'"):
+        _resolve("envelope", {"nope": 1})

@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -143,7 +144,18 @@ def _resolve(method: str | None, params: dict[str, Any]) -> DetectSection:
     if unknown:
         raise ParameterError(f"unknown detection parameter {unknown[0]!r}; known: "
                              f"{', '.join(PARAM_KEYS)}")
-    return _config.section("detect", method=method, **params)
+    # the same values again (every block of a batch, every call of a benchmark) give the
+    # same frozen section: validating the whole config for it costs ~1 ms a call
+    key = tuple(sorted((k, type(v), v) for k, v in params.items()))  # (1, 1.0, True apart)
+    try:
+        return _validated_section(method, key)
+    except TypeError:  # an unhashable value: validated (and worded) as it comes
+        return _config.section("detect", method=method, **params)
+
+
+@lru_cache(maxsize=32)
+def _validated_section(method: str, items: tuple[tuple[str, type, Any], ...]) -> DetectSection:
+    return _config.section("detect", method=method, **{k: v for k, _, v in items})
 
 
 def _plan(sampling_rate: float, p: DetectSection) -> engine.DetectorPlan:
