@@ -305,3 +305,19 @@ def test_resolved_section_is_validated_once_and_as_before():
         _resolve("envelope", {"min_burst_events": True})
     with pytest.raises(ParameterError, match="unknown detection parameter 'nope'"):
         _resolve("envelope", {"nope": 1})
+
+
+@pytest.mark.parametrize("frame_len", [7, 513, 1000, 1600])
+def test_frame_stats_with_a_step_equal_numpy(frame_len):
+    """Medians and MADs of every k-th sample per frame (the deviations taken from the
+    packed copy of the frames), blocks of several lengths through one workspace."""
+    rng = np.random.default_rng(frame_len)
+    work = _engine.Workspace()
+    step = max(1, frame_len // _engine.STAT_SAMPLES)
+    for n in (frame_len * 160, frame_len * 3 + 5, frame_len - 1, 1):
+        d = np.round(np.abs(rng.standard_normal(n)), 2)  # ties
+        median, mad = _engine._frame_stats(d, frame_len, work)
+        frames = [d[i:i + frame_len][::step] for i in range(0, n, frame_len)]
+        assert median.tobytes() == np.array([np.median(f) for f in frames]).tobytes()
+        assert mad.tobytes() == np.array([np.median(np.abs(f - np.median(f)))
+                                          for f in frames]).tobytes()

@@ -314,9 +314,10 @@ def _frame_stats(d: np.ndarray, frame_len: int, work: Workspace | None = None
     for f in frames:
         rows = work.array("frames", f.size).reshape(f.shape)
         np.copyto(rows, f)
-        m = _row_medians(rows, in_place=True)
         dev = work.array("deviations", f.size).reshape(f.shape)
-        np.subtract(f, m[:, None], out=dev)
+        np.copyto(dev, rows)  # (from the packed copy: reading the strided `f` again costs 3x)
+        m = _row_medians(rows, in_place=True)
+        np.subtract(dev, m[:, None], out=dev)
         meds.append(m)
         mads.append(_row_medians(np.abs(dev, out=dev), in_place=True))
     return np.concatenate(meds), np.concatenate(mads)
