@@ -1,7 +1,8 @@
 """The cheaper forms of the detector's shared part (issue 16) equal what they replace, bit
-for bit: the small-array median, the (time, candidate) list conversions, the covered-span
-test, the chirp seeds' enumeration, the busy frames, `_tidy`'s memo and the running
-quantiles of several rows at once."""
+for bit: the small-array median and quantile, the (time, candidate) list conversions, the
+covered-span test, the chirp seeds' enumeration, the busy frames, `_tidy`'s memo, the
+running quantiles of several rows at once, the periodicity's lag kernels and the frame
+statistics."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import pytest
 from vag.pipeline.detect import _period_rules, _resolve
 from vag.pipeline.detectors import _chirp, _engine, periodic
 from vag.pipeline.detectors._running import running_median, running_quantile
-from vag.pipeline.detectors.bursts import median, slip_candidates, slip_times
+from vag.pipeline.detectors.bursts import median, quantile, slip_candidates, slip_times
 
 RULES = _period_rules(_resolve("envelope", {}))
 
@@ -42,6 +43,22 @@ def test_median_equals_numpy_to_the_byte(kind, seed):
         with np.errstate(over="ignore", invalid="ignore"):  # (numpy's mean warns of inf)
             want = np.median(v)
         assert np.float64(got).tobytes() == np.float64(want).tobytes()
+        assert np.array_equal(v, before, equal_nan=True)  # the input is left as it was
+
+
+@pytest.mark.parametrize("kind", ["normal", "ties", "zeros", "extremes", "nan"])
+@pytest.mark.parametrize("seed", range(4))
+def test_quantile_equals_numpy_to_the_byte(kind, seed):
+    rng = np.random.default_rng(seed)
+    for n in [1, 2, 3, 4, 7, 8, 9, 16, 17, 100, 101, 400, 999]:
+        v = _values(rng, n, kind)
+        before = v.copy()
+        for q in [0.0, 0.01, 0.1, 0.25, 0.5, 0.75, 0.99, 1.0, float(rng.random())]:
+            with np.errstate(over="ignore", invalid="ignore"):  # (numpy's lerp of inf warns)
+                got = quantile(v, q)
+                want = np.quantile(v, q)
+            assert isinstance(got, float)
+            assert np.float64(got).tobytes() == np.float64(want).tobytes(), (n, q)
         assert np.array_equal(v, before, equal_nan=True)  # the input is left as it was
 
 

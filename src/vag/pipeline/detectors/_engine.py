@@ -31,6 +31,7 @@ import numpy as np
 from scipy import signal
 
 from vag.pipeline.detectors._running import running_median, running_quantile
+from vag.pipeline.detectors.bursts import quantile
 
 try:  # the in-place kernel behind scipy.signal.sosfilt (saves a copy of every block)
     from scipy.signal._sosfilt import _sosfilt
@@ -484,7 +485,7 @@ def _quiet_quantile(values: np.ndarray, quiet: np.ndarray, plan: DetectorPlan) -
         with np.errstate(invalid="ignore", divide="ignore"):
             ratio = row[quiet] / trend[quiet]
         ratio = ratio[np.isfinite(ratio)]
-        out.append((np.quantile(ratio, plan.noise_floor_quantile) if ratio.size else 1.0)
+        out.append((quantile(ratio, plan.noise_floor_quantile) if ratio.size else 1.0)
                    * trend)
     return np.array(out)
 

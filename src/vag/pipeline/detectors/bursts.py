@@ -84,6 +84,28 @@ def median(values: np.ndarray) -> float:
     return (0.0 + float(part[:h].max()) + float(part[h])) / 2
 
 
+def quantile(values: np.ndarray, q: float) -> float:
+    """``float(np.quantile(values, q))`` (method ``"linear"``) of a 1-d float64 array of
+    finite values, bit for bit, at a quarter of its cost on the few hundred values the
+    noise level takes it of (twice per pass): numpy's own steps without its checks and
+    dispatch, the virtual index ``(n - 1) q``, the same partition (so a -0.0 or 0.0 lands
+    where it does there), beyond the last value the last (the fraction then measured from
+    -1, as there), and numpy's ``_lerp`` (from the upper value where the fraction is at
+    least one half). Non-finite values, no values or `q` outside [0, 1] go to
+    `np.quantile` itself."""
+    n = values.size
+    if n == 0 or not 0.0 <= q <= 1.0 or not np.isfinite(values).all():
+        return float(np.quantile(values, q))
+    v = (n - 1) * q
+    lo = -1 if v >= n - 1 else int(v // 1.0)
+    hi = -1 if lo < 0 else lo + 1
+    part = np.partition(values, sorted({0, -1, lo, hi}))
+    a, b = float(part[lo]), float(part[hi])
+    fraction = v - lo
+    diff = b - a
+    return b - diff * (1.0 - fraction) if fraction >= 0.5 else a + diff * fraction
+
+
 def irregularity(times_s: np.ndarray) -> float:
     """Median |difference of successive gaps| over the median gap of a run of events.
 
