@@ -33,32 +33,17 @@ def _values(rng: np.random.Generator, n: int, kind: str) -> np.ndarray:
 
 @pytest.mark.parametrize("kind", ["normal", "ties", "zeros", "extremes", "nan"])
 @pytest.mark.parametrize("seed", range(4))
-def test_median_equals_numpy_to_the_byte(kind, seed):
+def test_median_and_quantile_equal_numpy_to_the_byte(kind, seed):
     rng = np.random.default_rng(seed)
     for n in [1, 2, 3, 4, 7, 8, 9, 16, 17, 100, 101, 400, 999]:
         v = _values(rng, n, kind)
         before = v.copy()
-        got = median(v)
-        assert isinstance(got, float)
-        with np.errstate(over="ignore", invalid="ignore"):  # (numpy's mean warns of inf)
-            want = np.median(v)
-        assert np.float64(got).tobytes() == np.float64(want).tobytes()
-        assert np.array_equal(v, before, equal_nan=True)  # the input is left as it was
-
-
-@pytest.mark.parametrize("kind", ["normal", "ties", "zeros", "extremes", "nan"])
-@pytest.mark.parametrize("seed", range(4))
-def test_quantile_equals_numpy_to_the_byte(kind, seed):
-    rng = np.random.default_rng(seed)
-    for n in [1, 2, 3, 4, 7, 8, 9, 16, 17, 100, 101, 400, 999]:
-        v = _values(rng, n, kind)
-        before = v.copy()
-        for q in [0.0, 0.01, 0.1, 0.25, 0.5, 0.75, 0.99, 1.0, float(rng.random())]:
-            with np.errstate(over="ignore", invalid="ignore"):  # (numpy's lerp of inf warns)
-                got = quantile(v, q)
-                want = np.quantile(v, q)
-            assert isinstance(got, float)
-            assert np.float64(got).tobytes() == np.float64(want).tobytes(), (n, q)
+        qs = [0.0, 0.01, 0.1, 0.25, 0.5, 0.75, 0.99, 1.0, float(rng.random())]
+        with np.errstate(over="ignore", invalid="ignore"):  # (numpy's mean, lerp warn of inf)
+            got = [median(v), *(quantile(v, q) for q in qs)]
+            want = [np.median(v), *(np.quantile(v, q) for q in qs)]
+        assert all(isinstance(x, float) for x in got)
+        assert [np.float64(x).tobytes() for x in got] == [np.float64(x).tobytes() for x in want]
         assert np.array_equal(v, before, equal_nan=True)  # the input is left as it was
 
 
