@@ -16,6 +16,8 @@ precision; the direct sum must agree to float32 rounding:
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy import signal
@@ -72,6 +74,33 @@ def test_matched_detection_is_its_definition(rate, n):
     assert d.shape == (n,) and d.dtype == np.float64 and np.all(d >= 0)
     ref = _direct(x, plan)
     np.testing.assert_allclose(d, ref, rtol=0, atol=FLOAT32_TOL * ref.max())
+
+
+@pytest.mark.parametrize("pad", [1001, 1002])
+def test_odd_and_even_context_is_the_definition(pad):
+    """The two half-length inverse FFTs give the even and the odd samples of the
+    correlation: with a context of odd length the span's first sample is an odd one."""
+    plan = dataclasses.replace(_plan(8000.0, MATCHED), pad=pad)
+    x = _signal(5001, 8000.0, pad)
+    d = matched_detection(x, 8000.0, plan=plan)
+    ref = _direct(x, plan)
+    np.testing.assert_allclose(d, ref, rtol=0, atol=FLOAT32_TOL * ref.max())
+
+
+def test_a_workspace_changes_no_bit():
+    """Buffers reused across spans of other lengths give the same d, bit for bit."""
+    from vag.pipeline.detectors._engine import Workspace
+
+    plan = _plan(20000.0, MATCHED)
+    work = Workspace()
+    for n, seed in ((40000, 1), (6000, 2), (40000, 3), (2049, 4)):
+        x = _signal(n, 20000.0, seed)
+        for at_start, at_end in ((True, True), (False, True), (True, False)):
+            fresh = matched_detection(x, 20000.0, plan=plan, at_start=at_start,
+                                      at_end=at_end)
+            reused = matched_detection(x, 20000.0, plan=plan, at_start=at_start,
+                                       at_end=at_end, work=work)
+            assert np.array_equal(fresh, reused)
 
 
 @pytest.mark.parametrize("rate", [2000.0, 8000.0, 20000.0])
@@ -169,7 +198,8 @@ def test_blocks_equal_with_the_whole_detection_function(rate):
     x = np.random.default_rng(int(rate)).standard_normal(round(2.5 * plan.block_len))
     x[::97] += 8.0  # peaks up to the blocks' ends
 
-    def whole(x_ext, sampling_rate, *, plan, needed=None, at_start=True, at_end=True):
+    def whole(x_ext, sampling_rate, *, plan, needed=None, at_start=True, at_end=True,
+              work=None):
         return matched_detection(x_ext, sampling_rate, plan=plan, at_start=at_start,
                                  at_end=at_end)
 

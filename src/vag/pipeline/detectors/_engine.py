@@ -187,18 +187,19 @@ class BlockOutput:
 class Workspace:
     """Buffers reused from block to block (fresh memory for every block costs page faults).
 
-    ``array(name, n)`` returns the first `n` elements of a float64 buffer kept under `name`,
-    grown when too small. An array obtained from it is overwritten by the next block.
+    ``array(name, n)`` returns the first `n` elements of a float64 buffer kept under `name`
+    (of `dtype` if given), grown when too small. An array obtained from it is overwritten by
+    the next block.
     """
 
     def __init__(self) -> None:
         self._buffers: dict[str, np.ndarray] = {}
 
-    def array(self, name: str, n: int) -> np.ndarray:
-        """A float64 buffer of at least `n` elements, its first `n` returned (uninitialised)."""
+    def array(self, name: str, n: int, dtype: Any = np.float64) -> np.ndarray:
+        """A buffer of at least `n` elements, its first `n` returned (uninitialised)."""
         buf = self._buffers.get(name)
-        if buf is None or buf.size < n:
-            buf = self._buffers[name] = np.empty(n)
+        if buf is None or buf.size < n or buf.dtype != dtype:
+            buf = self._buffers[name] = np.empty(n, dtype=dtype)
         return buf[:n]
 
 
@@ -377,7 +378,8 @@ def process_block(x_ext: np.ndarray, ext_start: int, block_start: int, block_sto
     needed = min(x_ext.size, hi + plan.separation)
     if getattr(detection, "raw_span", False):  # it band-passes in its own spectrum
         d = detection(x_ext, plan.sampling_rate, plan=plan, needed=needed,
-                      at_start=ext_start == 0, at_end=ext_start + x_ext.size == n_samples)
+                      at_start=ext_start == 0, at_end=ext_start + x_ext.size == n_samples,
+                      work=work)
     else:
         d = detection(_bandpass(x_ext, plan.sos, work), plan.sampling_rate, plan=plan,
                       needed=needed)

@@ -11,9 +11,12 @@ The detector reads the raw span of a block (``matched_detection.raw_span``) and 
 band-pass in the same spectrum as the correlation: the zero-phase Butterworth band-pass
 (``sosfiltfilt``) has the gain ``|H(f)|^2``, the analytic signal doubles the positive
 frequencies, and the correlation multiplies by ``conj(T(f))``; one real FFT, one product
-with the cached ``2 |H|^2 conj(T)`` and one complex inverse FFT, in single precision (as
+with the cached ``2 |H|^2 conj(T)`` and the complex inverse FFT, in single precision (as
 `envelope`'s Hilbert transform: its ~1e-7 relative rounding is far below any noise a
-threshold compares with).
+threshold compares with). The spectrum is zero over the negative frequencies, so the
+inverse FFT is two of half the length, one for the even and one for the odd samples: the
+same arithmetic, but half the scratch memory, which pocketfft allocates afresh on every
+call (a whole-length one cost ~5 000 page faults per minute of 20 kHz signal, ~15 ms).
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ import numpy as np
 from scipy import fft, signal
 
 if TYPE_CHECKING:
-    from vag.pipeline.detectors._engine import DetectorPlan
+    from vag.pipeline.detectors._engine import DetectorPlan, Workspace
 
 #: Template length in decay time constants 1 / (xi w_n): exp(-5) of the start remains.
 TEMPLATE_TIME_CONSTANTS = 2.0
@@ -63,7 +66,7 @@ def slip_template(
 
 def matched_detection(x: np.ndarray, sampling_rate: float, *, plan: DetectorPlan,
                       needed: int | None = None, at_start: bool = True,
-                      at_end: bool = True) -> np.ndarray:
+                      at_end: bool = True, work: Workspace | None = None) -> np.ndarray:
     """Magnitude of the correlation of the band-passed `x` with the slip template.
 
     Scaled so that a transient ``A exp(-xi w_n t) cos(w_d t + phi)`` that matches the
@@ -91,6 +94,9 @@ def matched_detection(x: np.ndarray, sampling_rate: float, *, plan: DetectorPlan
         computed and left NaN. None: all of `d`.
     at_start, at_end : bool
         Whether the span begins (ends) at the recording's first (last) sample.
+    work : Workspace, optional
+        Buffers reused from block to block (fresh ones cost a page fault per 4 KiB); the
+        result then lives in one of them, valid until the next block.
 
     Returns
     -------
@@ -104,9 +110,9 @@ def matched_detection(x: np.ndarray, sampling_rate: float, *, plan: DetectorPlan
                       damping_ratio=plan.template_damping_ratio)
     sos_key = np.ascontiguousarray(plan.sos, dtype=np.float64).tobytes()
     left, right = plan.pad * at_start, plan.pad * at_end
-    m = fft.next_fast_len(left + n + right, real=True)
-    buf, scale = _continued(x, left, right, m, plan.sos.shape[0])
-    d = np.empty(n)
+    m = 2 * fft.next_fast_len((left + n + right + 1) // 2, real=True)
+    buf, scale = _continued(x, left, right, m, plan.sos.shape[0], work)
+    d = np.empty(n) if work is None else work.array("matched", n)
     head = max(0, n - h.size + 1)  # z[:head] needs y_a[:n] only: one product of spectra
     tail = head < n and (needed is None or needed > head)
     if tail:  # the last L - 1 outputs see the zeros beyond the span: a direct sum
@@ -118,13 +124,18 @@ def matched_detection(x: np.ndarray, sampling_rate: float, *, plan: DetectorPlan
         d[head:] = np.nan  # not read by the caller
     if head:
         half = fft.rfft(buf, overwrite_x=True)
-        product = _correlation_spectrum(sos_key, h.tobytes(), m, half.dtype.str)
-        top = product.size  # the negative frequencies and (even m) the Nyquist bin: zero
-        spectrum = np.empty(m, dtype=half.dtype)
-        spectrum[top:] = 0.0
-        with np.errstate(invalid="ignore"):  # NaN in x: NaN out, as through sosfilt
-            np.multiply(half[:top], product, out=spectrum[:top])
-        np.abs(fft.ifft(spectrum, overwrite_x=True)[left:left + head], out=d[:head])
+        even, odd = _correlation_spectra(sos_key, h.tobytes(), m, half.dtype.str)
+        top = even.size  # m / 2: the negative frequencies and the Nyquist bin are zero
+        spectrum = (np.empty(m, dtype=half.dtype) if work is None
+                    else work.array("matched_spectrum", m, half.dtype))
+        for phase, product in ((0, even), (1, odd)):
+            part = spectrum[phase * top:(phase + 1) * top]
+            with np.errstate(invalid="ignore"):  # NaN in x: NaN out, as through sosfilt
+                np.multiply(half[:top], product, out=part)
+            z = fft.ifft(part, overwrite_x=True)
+            first = (left - phase + 1) // 2  # z[2 j + phase] is this z[j]
+            start = 2 * first + phase - left
+            np.abs(z[first:first + (head - start + 1) // 2], out=d[start:head:2])
     d /= scale * float(np.sum(np.abs(h) ** 2))
     return d
 
@@ -133,8 +144,8 @@ def matched_detection(x: np.ndarray, sampling_rate: float, *, plan: DetectorPlan
 matched_detection.raw_span = True  # type: ignore[attr-defined]
 
 
-def _continued(x: np.ndarray, left: int, right: int, m: int, n_sections: int
-               ) -> tuple[np.ndarray, float]:
+def _continued(x: np.ndarray, left: int, right: int, m: int, n_sections: int,
+               work: Workspace | None = None) -> tuple[np.ndarray, float]:
     """`x` scaled into the FFT buffer of length `m`: `left` and `right` samples of
     ``sosfiltfilt``'s continuation on either side (none where 0), zeros after.
 
@@ -151,7 +162,8 @@ def _continued(x: np.ndarray, left: int, right: int, m: int, n_sections: int
         return buf, 1.0
     c = lo + peak
     scale = 2.0 ** -math.frexp(peak)[1] if peak > 0 else 1.0
-    buf = np.empty(m, dtype=np.float32)
+    buf = (np.empty(m, dtype=np.float32) if work is None
+           else work.array("matched_span", m, np.float32))
     core = buf[left:left + x.size]
     np.subtract(x, c, out=core, casting="same_kind")
     core *= np.float32(scale)
@@ -206,6 +218,19 @@ def _band_gain(sos_key: bytes, m: int) -> np.ndarray:
 
 
 @lru_cache(maxsize=8)
+def _correlation_spectra(sos_key: bytes, h_bytes: bytes, m: int, dtype: str
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """The correlation spectrum over bins 0 .. m/2 - 1 for the even and for the odd samples:
+    ``sum_k Z_k e^(2 pi i k (2 j + r) / m) = sum_k (Z_k e^(2 pi i k r / m)) e^(2 pi i k j / (m / 2))``
+    as Z is zero from m / 2 on, so two inverse FFTs of length m / 2 give z (cached)."""
+    even = _correlation_spectrum(sos_key, h_bytes, m, "c16")
+    odd = even * _unit(np.arange(even.size) * (2 * np.pi / m))
+    out = (even.astype(dtype) * 0.5, odd.astype(dtype) * 0.5)
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
 def _correlation_spectrum(sos_key: bytes, h_bytes: bytes, m: int, dtype: str
                           ) -> np.ndarray:
     """``2 |H|^2 conj(T)`` over the non-negative frequencies below Nyquist (cached: blocks
