@@ -220,9 +220,10 @@ def _band_gain(sos_key: bytes, m: int) -> np.ndarray:
 @lru_cache(maxsize=8)
 def _correlation_spectra(sos_key: bytes, h_bytes: bytes, m: int, dtype: str
                          ) -> tuple[np.ndarray, np.ndarray]:
-    """The correlation spectrum over bins 0 .. m/2 - 1 for the even and for the odd samples:
-    ``sum_k Z_k e^(2 pi i k (2 j + r) / m) = sum_k (Z_k e^(2 pi i k r / m)) e^(2 pi i k j / (m / 2))``
-    as Z is zero from m / 2 on, so two inverse FFTs of length m / 2 give z (cached)."""
+    """The correlation spectrum over bins 0 .. m/2 - 1 for the even (r = 0) and for the odd
+    (r = 1) samples, halved: as Z is zero from m / 2 on,
+    ``z[2 j + r] = (1 / m) sum_k (Z_k e^(2 pi i k r / m)) e^(2 pi i k j / (m / 2))``, an
+    inverse FFT of length m / 2 each (cached)."""
     even = _correlation_spectrum(sos_key, h_bytes, m, "c16")
     odd = even * _unit(np.arange(even.size) * (2 * np.pi / m))
     out = (even.astype(dtype) * 0.5, odd.astype(dtype) * 0.5)
