@@ -323,3 +323,50 @@ def test_frame_stats_with_a_step_equal_numpy(frame_len):
         assert median.tobytes() == np.array([np.median(f) for f in frames]).tobytes()
         assert mad.tobytes() == np.array([np.median(np.abs(f - np.median(f)))
                                           for f in frames]).tobytes()
+
+
+def _polyfit_predict(t: np.ndarray, n: np.ndarray) -> float:
+    """The chirp tracker's prediction as it was, by numpy.polyfit (the oracle)."""
+    t, n = t[-_chirp.FIT_SLIPS:], n[-_chirp.FIT_SLIPS:]
+    t0 = t[-1]
+    deg = 2 if t.size >= 3 else 1
+    c = np.polyfit(t - t0, n - n[-1], deg)
+    if deg == 1:
+        return float(t0 + 1.0 / c[0]) if c[0] > 0 else np.nan
+    a, b, c0 = c[0], c[1], c[2] - 1.0
+    if b <= 0:
+        return np.nan
+    if abs(a) < 1e-12:
+        return float(t0 - c0 / b)
+    disc = b * b - 4 * a * c0
+    if disc < 0:
+        return np.nan
+    root = (-b + np.sqrt(disc)) / (2 * a)
+    return float(t0 + root) if root > 0 else np.nan
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_chirp_prediction_equals_polyfits(seed):
+    """The closed-form phase fit predicts the next slip where numpy.polyfit does, to
+    1e-12 s (measured: 2.5e-14 s over 3000 random chirps), NaN where it is NaN; slips
+    4-50 ms apart, accelerating or slowing, 2-8 of them, anywhere in an hour."""
+    rng = np.random.default_rng(seed)
+    for _ in range(1000):
+        k = int(rng.integers(2, 9))
+        gaps = rng.uniform(0.004, 0.05) * (1 + rng.normal(0, 0.1, k)) * np.linspace(
+            1, rng.uniform(0.6, 1.4), k)
+        t = np.cumsum(np.abs(gaps)) + rng.uniform(0, 3600)
+        n = np.cumsum(rng.integers(1, 3, k)).astype(float)
+        want, got = _polyfit_predict(t, n), _chirp._predict(t, n)
+        assert np.isnan(got) == np.isnan(want)
+        if not np.isnan(want):
+            assert abs(got - want) <= 1e-12
+
+
+def test_chirp_fit_of_coincident_times_is_polyfits():
+    """No unique quadratic (two of three times equal): numpy.polyfit's answer, as before."""
+    x, y = [-0.01, -0.01, 0.0], [-2.0, -1.0, 0.0]
+    with pytest.warns(np.exceptions.RankWarning):
+        want = tuple(np.polyfit(x, y, 2))
+    with pytest.warns(np.exceptions.RankWarning):
+        assert _chirp._phase_fit(x, y) == pytest.approx(want)

@@ -81,14 +81,11 @@ def _predict(t: np.ndarray, n: np.ndarray) -> float:
     """Time of slip n[-1] + 1 from a phase quadratic in time fitted to the last slips."""
     t, n = t[-FIT_SLIPS:], n[-FIT_SLIPS:]
     t0 = t[-1]
-    x = t - t0
-    deg = 2 if t.size >= 3 else 1
-    c = np.polyfit(x, n - n[-1], deg)
-    if deg == 1:
-        return float(t0 + 1.0 / c[0]) if c[0] > 0 else np.nan
-    a, b = c[0], c[1]
+    a, b, c = _phase_fit((t - t0).tolist(), (n - n[-1]).tolist())
+    if t.size < 3:
+        return float(t0 + 1.0 / b) if b > 0 else np.nan
     # a x^2 + b x + c0 = 1 (the next slip), the root after t0
-    c0 = c[2] - 1.0
+    c0 = c - 1.0
     if b <= 0:
         return np.nan
     if abs(a) < 1e-12:
@@ -98,6 +95,37 @@ def _predict(t: np.ndarray, n: np.ndarray) -> float:
         return np.nan
     root = (-b + np.sqrt(disc)) / (2 * a)
     return float(t0 + root) if root > 0 else np.nan
+
+
+def _phase_fit(x: list[float], y: list[float]) -> tuple[float, float, float]:
+    """Least-squares ``y = a x^2 + b x + c`` over the points (a line, a = 0, for two),
+    as `numpy.polyfit` (to ~1e-14 s in the predicted time) at a tenth of its cost: the
+    fit is made in ``u = (x - mean) / max |x - mean|``, where the normal equations are well
+    conditioned, solved by Cramer's rule, and mapped back. Coincident times (no unique
+    fit: a determinant ~0 in u) go to `numpy.polyfit` itself."""
+    k = len(x)
+    xm = sum(x) / k
+    s = max(abs(v - xm) for v in x)
+    if s > 0 and k == 2:  # the line through both
+        b = (y[1] - y[0]) / (x[1] - x[0])
+        return 0.0, b, y[0] - b * x[0]
+    if s > 0 and k > 2:
+        u = [(v - xm) / s for v in x]
+        s1, s2 = sum(u), sum(v * v for v in u)
+        s3, s4 = sum(v**3 for v in u), sum(v**4 for v in u)
+        t0, t1 = sum(y), sum(v * w for v, w in zip(u, y, strict=True))
+        t2 = sum(v * v * w for v, w in zip(u, y, strict=True))
+        # [[s4 s3 s2] [s3 s2 s1] [s2 s1 k]] (alpha beta gamma) = (t2 t1 t0)
+        c11, c12, c13 = s2 * k - s1 * s1, s3 * k - s1 * s2, s3 * s1 - s2 * s2
+        det = s4 * c11 - s3 * c12 + s2 * c13
+        if det > 1e-9 * k**3:  # of order k^3 for times spread over [-1, 1]
+            alpha = (t2 * c11 - s3 * (t1 * k - s1 * t0) + s2 * (t1 * s1 - s2 * t0)) / det
+            beta = (s4 * (t1 * k - s1 * t0) - t2 * c12 + s2 * (s3 * t0 - t1 * s2)) / det
+            gamma = (s4 * (s2 * t0 - s1 * t1) - s3 * (s3 * t0 - s2 * t1) + t2 * c13) / det
+            a = alpha / (s * s)
+            return a, beta / s - 2 * a * xm, a * xm * xm - beta * xm / s + gamma
+    c = [float(v) for v in np.polyfit(x, y, min(2, k - 1))]
+    return (0.0, c[0], c[1]) if k < 3 else (c[0], c[1], c[2])
 
 
 def _track(first: int, second: int, third: int, pt: np.ndarray, min_period_s: float,
