@@ -420,3 +420,33 @@ def test_inferred_slips_are_not_put_half_way_between_the_slips():
     truth = inj.breakaway_s
     span = ev.in_burst & (ev.times_s >= inj.start_s - 0.01) & (ev.times_s <= inj.end_s + 0.01)
     assert abs(int(span.sum()) - truth.size) <= max(3, 0.05 * truth.size)
+
+
+def test_a_join_measures_its_gap_in_the_more_certain_period():
+    from vag.pipeline.detectors.periodic import _period_weight, _whole_periods
+
+    rules = _rules()
+    period = 0.01744
+    train = 1.0 + period * np.arange(9)
+    piece = np.array([0.80, 0.818, 0.8395])  # three events at 1.03 and 1.23 periods
+    w_piece, w_train = _period_weight(piece, 0.01975), _period_weight(train, period)
+    assert (w_piece, w_train) == (2.0, 60.0)
+    # a gap of 6.4 train periods: whole in the plain mean of the two periods, not in the
+    # train's (the piece's own from two gaps)
+    assert _whole_periods(0.112, 0.01975, period, rules) == 6
+    assert _whole_periods(0.112, 0.01975, period, rules, w0=w_piece, w1=w_train) == 0
+    # two ends of equal weight: as before
+    assert _whole_periods(6 * period, period, period, rules, w0=60.0, w1=60.0) == 6
+
+
+# A run of benchmarks/eval_real_background.py (`--seed 1`): a head piece of the recording's
+# events (24 and 10 noise sds, 18-21.5 ms apart) 6.4 periods before a 1.5 mm/s train was
+# joined to it on the plain mean of the two ends' periods (6.0 of it) with five slips
+# inferred between (7 false events before, 4 inferred; 2 now, none inferred).
+def test_a_head_piece_of_background_events_is_not_joined_on_its_own_period():
+    false, ev, inj = _injected_run("novag43", 1.5, 1.4022937470713461, 3.0)
+    assert int(np.sum(false & ev.inferred)) == 0, ev.times_s[false & ev.inferred]
+    assert int(false.sum()) <= 2, ev.times_s[false]
+    before = ev.in_burst & (ev.times_s < inj.breakaway_s[0] - 0.004)
+    first = ev.burst_ids[np.argmin(np.abs(ev.times_s - inj.breakaway_s[0]))]
+    assert not np.any(ev.burst_ids[before] == first), ev.times_s[before]

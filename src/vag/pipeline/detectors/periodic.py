@@ -641,21 +641,44 @@ def _off_grid_runs(members: list[tuple[float, int]], times: np.ndarray, weak: np
     return out + members[last:]
 
 
-def _whole_periods(gap: float, p0: float, p1: float, rules: PeriodRules) -> int:
+def _whole_periods(gap: float, p0: float, p1: float, rules: PeriodRules, *,
+                   w0: float = 1.0, w1: float = 1.0) -> int:
     """k when `gap` is k = 1 .. ``max_missed_slips`` + 1 periods of a train whose period
     goes from `p0` to `p1` (within twice ``period_tolerance`` of each other), else 0.
 
     The phase may be off by twice ``period_tolerance`` (the timing of two weak end slips)
     plus what the change of period across the gap explains, never by more than
     `OFF_GRID`: two trains half a period out of phase are not one (joined, the slips
-    between them would be inferred half-way between the true ones).
+    between them would be inferred half-way between the true ones). The gap is measured
+    in the mean of `p0` and `p1` weighted by `w0` and `w1`, the precision of each
+    (`_period_weight`; equal by default).
     """
     if not (gap > 0 and p0 > 0 and p1 > 0) or abs(p0 / p1 - 1) > 2 * rules.period_tolerance:
         return 0
-    ratio = gap / (0.5 * (p0 + p1))
+    if not w0 + w1 > 0:
+        w0 = w1 = 1.0
+    ratio = gap * (w0 + w1) / (w0 * p0 + w1 * p1)
     k = round(ratio)
     slack = min(OFF_GRID, 2 * rules.period_tolerance + k * abs(p0 - p1) / (p0 + p1))
     return k if 1 <= k <= rules.max_missed + 1 and abs(ratio - k) <= slack else 0
+
+
+def _period_weight(t: list[float] | np.ndarray, period: float) -> float:
+    """The precision of the least-squares period of found slips at times `t` (sorted),
+    numbered on `period` as `_fitted_grid` numbers them: sum (n - mean n)^2, the inverse of
+    the slope's variance per unit of onset jitter (0 where no period).
+
+    A piece of three slips fits its period from two gaps, a train's end from eight: with
+    the same onset jitter its period is 30 times less certain (sum 2 against 60), and a
+    join that measures the gap between them in their plain mean period takes half of that
+    error (novag43 at 1.5 mm/s, 3 dB, ``--seed 1`` of the real-background benchmark: a head
+    piece of the recording's events at 18-21.5 ms gaps before a 17.4 ms train, its gap
+    6.4 train periods, 6.0 of the mean: five slips inferred between)."""
+    ts = np.asarray(t, dtype=float)
+    if ts.size < 2 or not np.isfinite(period) or period <= 0:
+        return 0.0
+    n = np.concatenate(([0.0], np.cumsum(np.maximum(np.rint(np.diff(ts) / period), 1.0))))
+    return float(np.sum((n - n.mean()) ** 2))
 
 
 def _fitted_grid(t: np.ndarray, weak_s: np.ndarray, rules: PeriodRules, *,
@@ -797,11 +820,12 @@ def _join(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.n
     for members, kind in zip(bursts[1:], counted[1:], strict=True):
         members = sorted(members)
         prev = out[-1]
-        p0, _, end0, half0 = _fitted_grid([m[0] for m in prev[-WINDOW_GAPS - 1:] if m[1] >= 0],
-                                          weak_s, rules)
-        p1, start1, _, half1 = _fitted_grid(
-            [m[0] for m in members[:WINDOW_GAPS + 1] if m[1] >= 0], weak_s, rules)
-        k = _whole_periods(members[0][0] - prev[-1][0], p0, p1, rules)
+        t0 = [m[0] for m in prev[-WINDOW_GAPS - 1:] if m[1] >= 0]
+        t1 = [m[0] for m in members[:WINDOW_GAPS + 1] if m[1] >= 0]
+        p0, _, end0, half0 = _fitted_grid(t0, weak_s, rules)
+        p1, start1, _, half1 = _fitted_grid(t1, weak_s, rules)
+        k = _whole_periods(members[0][0] - prev[-1][0], p0, p1, rules,
+                           w0=_period_weight(t0, p0), w1=_period_weight(t1, p1))
         if k:
             bridge = _fill(prev[-1][0], members[0][0], k, times, weak, scores, rules)
             out[-1] = prev + bridge + members
