@@ -450,3 +450,45 @@ def test_a_head_piece_of_background_events_is_not_joined_on_its_own_period():
     before = ev.in_burst & (ev.times_s < inj.breakaway_s[0] - 0.004)
     first = ev.burst_ids[np.argmin(np.abs(ev.times_s - inj.breakaway_s[0]))]
     assert not np.any(ev.burst_ids[before] == first), ev.times_s[before]
+
+
+def test_an_end_group_off_the_trains_grid_across_an_empty_gap_is_dropped():
+    from vag.pipeline.detectors.periodic import _off_grid_ends
+
+    rules = _rules()
+    period = 0.01133
+    train = [(1.0 + period * k, 10 + k) for k in range(30)]
+
+    def head(gap_periods):
+        t = 1.0 - gap_periods * period
+        return [(t - 0.0125, 1), (t, 2)]
+
+    # 4.55 periods before the first slip, nothing between: not the train's slips
+    assert _off_grid_ends(head(4.55) + train, np.array([]), rules) == train
+    # 5 periods (missed slips on the grid) or a speed ramp's 2.3: kept
+    for gap in (5.0, 2.3):
+        assert _off_grid_ends(head(gap) + train, np.array([]), rules) == head(gap) + train
+    # the same after the last slip
+    tail = [(train[-1][0] + 4.6 * period, 50), (train[-1][0] + 4.6 * period + 0.012, 51)]
+    assert _off_grid_ends(train + tail, np.array([]), rules) == train
+
+
+# Runs of benchmarks/eval_real_background.py (`--seed 2`) with the recording's events at a
+# train's end across an empty gap of no whole number of periods: novag11 (a piece of the
+# periodicity, two peaks 4.6 periods before the first slip, merged with the train at its
+# first slip; 2 false events before `periodic._off_grid_ends`) and abvag11 (two events
+# after the last, 6 and 10.3 periods on, five slips inferred to the first; 5 before).
+OFF_GRID_ENDS = [("novag11", 2.5, 1.064360688726464), ("abvag11", 3.5, 1.0568295030768013)]
+
+
+@pytest.mark.parametrize(("name", "velocity_mm_s", "start_s"), OFF_GRID_ENDS)
+def test_background_off_the_grid_at_a_trains_end_is_no_slip_of_it(name, velocity_mm_s,
+                                                                    start_s):
+    false, ev, inj = _injected_run(name, velocity_mm_s, start_s, 3.0)
+    assert int(false.sum()) == 0, ev.times_s[false]
+    # nothing counted in the 0.2 s on either side of the train (the recording's own bursts
+    # lie farther)
+    t = ev.times_s
+    outside = ev.in_burst & (((t < inj.start_s - 0.01) & (t > inj.start_s - 0.2))
+                             | ((t > inj.end_s + 0.01) & (t < inj.end_s + 0.2)))
+    assert not outside.any(), t[outside]

@@ -435,7 +435,7 @@ def _tidy_one(members: list[tuple[float, int]], times: np.ndarray, weak: np.ndar
     members, period = _on_grid(members, rules)
     members = _off_grid_runs(members, times, weak, scores, rules, period=period)
     pieces = _split_off_period(members, rules) if split else [members]
-    pieces = [q for piece in pieces
+    pieces = [_off_grid_ends(q, weak_s, rules) for piece in pieces
               for q in _refit_inferred(piece, times, weak, weak_s, scores, rules)]
     trimmed = (_trim(piece, scores, rules) for piece in pieces)
     return [piece for piece in trimmed if len(piece) >= rules.min_events]
@@ -639,6 +639,64 @@ def _off_grid_runs(members: list[tuple[float, int]], times: np.ndarray, weak: np
         out += members[last:a + 1] + fill
         last = b
     return out + members[last:]
+
+
+#: A gap of a train at a motion's speed ramps stretches to at most this many local periods
+#: (its first and last slips; `_on_grid`): an empty gap longer than that which is no whole
+#: number of periods is no stretch of missed slips of the train.
+RAMP_GAPS = 2.5
+
+
+def _off_grid_ends(members: list[tuple[float, int]], weak_s: np.ndarray, rules: PeriodRules,
+                   ) -> list[tuple[float, int]]:
+    """`members` (sorted) without a short end group (at most `WINDOW_GAPS` slips) that
+    reaches the train only across an empty gap of more than `RAMP_GAPS` periods that is
+    no whole number of them (by more than `OFF_GRID`), the period and the grid's time at
+    the gap fitted over the train's found slips next to it (`_fitted_grid`, as `_join`),
+    where the train's gap next to it is whole (`_steady`).
+
+    A train's phase does not jump while it slides (`_off_phase`, for a piece beside a train),
+    so slips that many periods off its grid with none between are not its slips; the
+    clean-up only cut such gaps inside a burst of four or more slips
+    (`_split_off_period`), and a piece of three taken from the periodicity of a frame
+    that the train's start reaches into merges with the train at their shared first slip
+    (novag17 and novag11 at 2.5 mm/s of the real-background benchmark, ``--seed 1`` and
+    ``2``: two of the recording's peaks 4.55 and 4.6 periods before the train's first)."""
+    n = len(members)
+    if n < 2 * WINDOW_GAPS + 2:
+        return members
+    t = slip_times(members)
+    c = slip_candidates(members)
+    gaps = np.diff(t)
+    p_est = median(gaps)
+    lo, hi = 0, n
+    head = np.flatnonzero(gaps[:WINDOW_GAPS] > RAMP_GAPS * p_est)
+    if head.size:
+        i = int(head[-1])
+        train = t[i + 1:][c[i + 1:] >= 0][:WINDOW_GAPS + 1]
+        p, first, _, _ = _fitted_grid(train, weak_s, rules)
+        r = (first - t[i]) / p if np.isfinite(p) else np.nan
+        if r > RAMP_GAPS and abs(r - np.rint(r)) > OFF_GRID and _steady(gaps[i + 1], p, rules):
+            lo = i + 1
+    tail = np.flatnonzero(gaps[-WINDOW_GAPS:] > RAMP_GAPS * p_est)
+    if tail.size:
+        i = n - 1 - WINDOW_GAPS + int(tail[0])  # (n - 1 gaps, more than WINDOW_GAPS)
+        train = t[:i + 1][c[:i + 1] >= 0][-WINDOW_GAPS - 1:]
+        p, _, last, _ = _fitted_grid(train, weak_s, rules)
+        r = (t[i + 1] - last) / p if np.isfinite(p) else np.nan
+        if r > RAMP_GAPS and abs(r - np.rint(r)) > OFF_GRID and _steady(gaps[i - 1], p, rules):
+            hi = i + 1
+    return members[lo:hi] if (lo, hi) != (0, n) else members
+
+
+def _steady(gap: float, period: float, rules: PeriodRules) -> bool:
+    """Whether a train's `gap` next to an empty one is one fitted `period` (within
+    ``period_tolerance``): the train slides at a steady speed there. At a motion's start
+    and end the period changes from slip to slip (`detectors._chirp`), and a grid fitted
+    over those slips says nothing of the phase beyond them (the first and the last slips of
+    motions of the sample recordings `young_crepitus` and `mixed`: 47.6 ms before a gap of
+    30.4 ms; 50 ms after gaps of 22 and 28.5 ms, two of the fitted period)."""
+    return abs(gap / period - 1) <= rules.period_tolerance
 
 
 def _whole_periods(gap: float, p0: float, p1: float, rules: PeriodRules, *,
