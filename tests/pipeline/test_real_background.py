@@ -471,14 +471,15 @@ def test_an_end_group_off_the_trains_grid_across_an_empty_gap_is_dropped():
     # the same after the last slip
     tail = [(train[-1][0] + 4.6 * period, 50), (train[-1][0] + 4.6 * period + 0.012, 51)]
     assert _off_grid_ends(train + tail, np.array([]), rules) == train
+    # but a lone slip there may be a motion's last, the knee slowing down: kept
+    assert _off_grid_ends(train + tail[:1], np.array([]), rules) == train + tail[:1]
 
 
 # Runs of benchmarks/eval_real_background.py (`--seed 2`) with the recording's events at a
 # train's end across an empty gap of no whole number of periods: novag11 (a piece of the
 # periodicity, two peaks 4.6 periods before the first slip, merged with the train at its
-# first slip; 2 false events before `periodic._off_grid_ends`) and abvag11 (two events
-# after the last, 6 and 10.3 periods on, five slips inferred to the first; 5 before).
-OFF_GRID_ENDS = [("novag11", 2.5, 1.064360688726464), ("abvag11", 3.5, 1.0568295030768013)]
+# first slip; 2 false events before `periodic._off_grid_ends`).
+OFF_GRID_ENDS = [("novag11", 2.5, 1.064360688726464)]
 
 
 @pytest.mark.parametrize(("name", "velocity_mm_s", "start_s"), OFF_GRID_ENDS)

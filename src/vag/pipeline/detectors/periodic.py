@@ -649,7 +649,8 @@ RAMP_GAPS = 2.5
 
 def _off_grid_ends(members: list[tuple[float, int]], weak_s: np.ndarray, rules: PeriodRules,
                    ) -> list[tuple[float, int]]:
-    """`members` (sorted) without a short end group (at most `WINDOW_GAPS` slips) that
+    """`members` (sorted) without a short end group (two to `WINDOW_GAPS` slips, no more
+    than `RAMP_GAPS` periods apart) that
     reaches the train only across an empty gap of more than `RAMP_GAPS` periods that is
     no whole number of them (by more than `OFF_GRID`), the period and the grid's time at
     the gap fitted over the train's found slips next to it (`_fitted_grid`, as `_join`),
@@ -661,7 +662,10 @@ def _off_grid_ends(members: list[tuple[float, int]], weak_s: np.ndarray, rules: 
     (`_split_off_period`), and a piece of three taken from the periodicity of a frame
     that the train's start reaches into merges with the train at their shared first slip
     (novag17 and novag11 at 2.5 mm/s of the real-background benchmark, ``--seed 1`` and
-    ``2``: two of the recording's peaks 4.55 and 4.6 periods before the train's first)."""
+    ``2``: two of the recording's peaks 4.55 and 4.6 periods before the train's first).
+    A lone slip beyond such a gap may be a motion's last, the knee slowing to a stop (3.8
+    periods after the train in `eval_detect.py`'s 6 dB session at age 22): it is left to
+    `_trim`."""
     n = len(members)
     if n < 2 * WINDOW_GAPS + 2:
         return members
@@ -671,7 +675,7 @@ def _off_grid_ends(members: list[tuple[float, int]], weak_s: np.ndarray, rules: 
     p_est = median(gaps)
     lo, hi = 0, n
     head = np.flatnonzero(gaps[:WINDOW_GAPS] > RAMP_GAPS * p_est)
-    if head.size:
+    if head.size and head[-1] >= 1 and gaps[head[-1] - 1] <= RAMP_GAPS * p_est:
         i = int(head[-1])
         train = t[i + 1:][c[i + 1:] >= 0][:WINDOW_GAPS + 1]
         p, first, _, _ = _fitted_grid(train, weak_s, rules)
@@ -679,8 +683,8 @@ def _off_grid_ends(members: list[tuple[float, int]], weak_s: np.ndarray, rules: 
         if r > RAMP_GAPS and abs(r - np.rint(r)) > OFF_GRID and _steady(gaps[i + 1], p, rules):
             lo = i + 1
     tail = np.flatnonzero(gaps[-WINDOW_GAPS:] > RAMP_GAPS * p_est)
-    if tail.size:
-        i = n - 1 - WINDOW_GAPS + int(tail[0])  # (n - 1 gaps, more than WINDOW_GAPS)
+    i = n - 1 - WINDOW_GAPS + int(tail[0]) if tail.size else n  # (n - 1 > WINDOW_GAPS gaps)
+    if i <= n - 3 and gaps[i + 1] <= RAMP_GAPS * p_est:
         train = t[:i + 1][c[:i + 1] >= 0][-WINDOW_GAPS - 1:]
         p, _, last, _ = _fitted_grid(train, weak_s, rules)
         r = (t[i + 1] - last) / p if np.isfinite(p) else np.nan
