@@ -35,12 +35,14 @@ detection function with its score: peak minus noise baseline, in robust noise sc
 7. *clean-up* (`_tidy`): found slips off a burst's grid leave it (`_on_grid`,
    `_off_grid_runs`), a burst counted by its period is cut where it loses the period
    (`_split_off_period`), each run of inferred slips is checked against one phase fitted
-   over the found slips around it (`_refit_inferred`, `_fitted_grid`), and its ends are
-   trimmed to found slips not beyond a run of inferred ones (`_trim`);
+   over the found slips around it (`_refit_inferred`, `_fitted_grid`), a short group off
+   the grid across an empty gap at either end leaves it (`_off_grid_ends`), and its ends
+   are trimmed to found slips not beyond a run of inferred ones (`_trim`);
 8. consecutive bursts of one period at most ``max_missed_slips`` + 1 periods apart are
    joined, keeping the phase (`_join`, `_whole_periods`; each end's period fitted over its
-   found slips), a short piece off the phase right next to a long train is dropped
-   (`_off_phase`), and bursts that overlap are merged.
+   found slips and weighted by its precision, `_period_weight`), a short piece off the
+   phase right next to a long train is dropped (`_off_phase`), and bursts that overlap
+   are merged.
 
 Everything runs on the small per-candidate arrays after the block engine, so chunked
 reading gives the same result bit for bit.
