@@ -35,12 +35,14 @@ detection function with its score: peak minus noise baseline, in robust noise sc
 7. *clean-up* (`_tidy`): found slips off a burst's grid leave it (`_on_grid`,
    `_off_grid_runs`), a burst counted by its period is cut where it loses the period
    (`_split_off_period`), each run of inferred slips is checked against one phase fitted
-   over the found slips around it (`_refit_inferred`, `_fitted_grid`), and its ends are
-   trimmed to found slips not beyond a run of inferred ones (`_trim`);
+   over the found slips around it (`_refit_inferred`, `_fitted_grid`), a short group off
+   the grid across an empty gap at either end leaves it (`_off_grid_ends`), and its ends
+   are trimmed to found slips not beyond a run of inferred ones (`_trim`);
 8. consecutive bursts of one period at most ``max_missed_slips`` + 1 periods apart are
    joined, keeping the phase (`_join`, `_whole_periods`; each end's period fitted over its
-   found slips), a short piece off the phase right next to a long train is dropped
-   (`_off_phase`), and bursts that overlap are merged.
+   found slips and weighted by its precision, `_period_weight`), a short piece off the
+   phase right next to a long train is dropped (`_off_phase`), and bursts that overlap
+   are merged.
 
 Everything runs on the small per-candidate arrays after the block engine, so chunked
 reading gives the same result bit for bit.
@@ -435,7 +437,7 @@ def _tidy_one(members: list[tuple[float, int]], times: np.ndarray, weak: np.ndar
     members, period = _on_grid(members, rules)
     members = _off_grid_runs(members, times, weak, scores, rules, period=period)
     pieces = _split_off_period(members, rules) if split else [members]
-    pieces = [q for piece in pieces
+    pieces = [_off_grid_ends(q, weak_s, rules) for piece in pieces
               for q in _refit_inferred(piece, times, weak, weak_s, scores, rules)]
     trimmed = (_trim(piece, scores, rules) for piece in pieces)
     return [piece for piece in trimmed if len(piece) >= rules.min_events]
@@ -641,21 +643,106 @@ def _off_grid_runs(members: list[tuple[float, int]], times: np.ndarray, weak: np
     return out + members[last:]
 
 
-def _whole_periods(gap: float, p0: float, p1: float, rules: PeriodRules) -> int:
+#: A gap of a train at a motion's speed ramps stretches to at most this many local periods
+#: (its first and last slips; `_on_grid`): an empty gap longer than that which is no whole
+#: number of periods is no stretch of missed slips of the train.
+RAMP_GAPS = 2.5
+
+
+def _off_grid_ends(members: list[tuple[float, int]], weak_s: np.ndarray, rules: PeriodRules,
+                   ) -> list[tuple[float, int]]:
+    """`members` (sorted) without a short end group (two to `WINDOW_GAPS` slips, no more
+    than `RAMP_GAPS` periods apart) that
+    reaches the train only across an empty gap of more than `RAMP_GAPS` periods that is
+    no whole number of them (by more than `OFF_GRID`), the period and the grid's time at
+    the gap fitted over the train's found slips next to it (`_fitted_grid`, as `_join`),
+    where the train's gap next to it is whole (`_steady`).
+
+    A train's phase does not jump while it slides (`_off_phase`, for a piece beside a train),
+    so slips that many periods off its grid with none between are not its slips; the
+    clean-up only cut such gaps inside a burst of four or more slips
+    (`_split_off_period`), and a piece of three taken from the periodicity of a frame
+    that the train's start reaches into merges with the train at their shared first slip
+    (novag17 and novag11 at 2.5 mm/s of the real-background benchmark, ``--seed 1`` and
+    ``2``: two of the recording's peaks 4.55 and 4.6 periods before the train's first).
+    A lone slip beyond such a gap may be a motion's last, the knee slowing to a stop (3.8
+    periods after the train in `eval_detect.py`'s 6 dB session at age 22): it is left to
+    `_trim`."""
+    n = len(members)
+    if n < 2 * WINDOW_GAPS + 2:
+        return members
+    t = slip_times(members)
+    c = slip_candidates(members)
+    gaps = np.diff(t)
+    p_est = median(gaps)
+    lo, hi = 0, n
+    head = np.flatnonzero(gaps[:WINDOW_GAPS] > RAMP_GAPS * p_est)
+    if head.size and head[-1] >= 1 and gaps[head[-1] - 1] <= RAMP_GAPS * p_est:
+        i = int(head[-1])
+        train = t[i + 1:][c[i + 1:] >= 0][:WINDOW_GAPS + 1]
+        p, first, _, _ = _fitted_grid(train, weak_s, rules)
+        r = (first - t[i]) / p if np.isfinite(p) else np.nan
+        if r > RAMP_GAPS and abs(r - np.rint(r)) > OFF_GRID and _steady(gaps[i + 1], p, rules):
+            lo = i + 1
+    tail = np.flatnonzero(gaps[-WINDOW_GAPS:] > RAMP_GAPS * p_est)
+    i = n - 1 - WINDOW_GAPS + int(tail[0]) if tail.size else n  # (n - 1 > WINDOW_GAPS gaps)
+    if i <= n - 3 and gaps[i + 1] <= RAMP_GAPS * p_est:
+        train = t[:i + 1][c[:i + 1] >= 0][-WINDOW_GAPS - 1:]
+        p, _, last, _ = _fitted_grid(train, weak_s, rules)
+        r = (t[i + 1] - last) / p if np.isfinite(p) else np.nan
+        if r > RAMP_GAPS and abs(r - np.rint(r)) > OFF_GRID and _steady(gaps[i - 1], p, rules):
+            hi = i + 1
+    return members[lo:hi] if (lo, hi) != (0, n) else members
+
+
+def _steady(gap: float, period: float, rules: PeriodRules) -> bool:
+    """Whether a train's `gap` next to an empty one is one fitted `period` (within
+    ``period_tolerance``): the train slides at a steady speed there. At a motion's start
+    and end the period changes from slip to slip (`detectors._chirp`), and a grid fitted
+    over those slips says nothing of the phase beyond them (the first and the last slips of
+    motions of the sample recordings `young_crepitus` and `mixed`: 47.6 ms before a gap of
+    30.4 ms; 50 ms after gaps of 22 and 28.5 ms, two of the fitted period)."""
+    return abs(gap / period - 1) <= rules.period_tolerance
+
+
+def _whole_periods(gap: float, p0: float, p1: float, rules: PeriodRules, *,
+                   w0: float = 1.0, w1: float = 1.0) -> int:
     """k when `gap` is k = 1 .. ``max_missed_slips`` + 1 periods of a train whose period
     goes from `p0` to `p1` (within twice ``period_tolerance`` of each other), else 0.
 
     The phase may be off by twice ``period_tolerance`` (the timing of two weak end slips)
     plus what the change of period across the gap explains, never by more than
     `OFF_GRID`: two trains half a period out of phase are not one (joined, the slips
-    between them would be inferred half-way between the true ones).
+    between them would be inferred half-way between the true ones). The gap is measured
+    in the mean of `p0` and `p1` weighted by `w0` and `w1`, the precision of each
+    (`_period_weight`; equal by default).
     """
     if not (gap > 0 and p0 > 0 and p1 > 0) or abs(p0 / p1 - 1) > 2 * rules.period_tolerance:
         return 0
-    ratio = gap / (0.5 * (p0 + p1))
+    if not w0 + w1 > 0:
+        w0 = w1 = 1.0
+    ratio = gap * (w0 + w1) / (w0 * p0 + w1 * p1)
     k = round(ratio)
     slack = min(OFF_GRID, 2 * rules.period_tolerance + k * abs(p0 - p1) / (p0 + p1))
     return k if 1 <= k <= rules.max_missed + 1 and abs(ratio - k) <= slack else 0
+
+
+def _period_weight(t: list[float] | np.ndarray, period: float) -> float:
+    """The precision of the least-squares period of found slips at times `t` (sorted),
+    numbered on `period` as `_fitted_grid` numbers them: sum (n - mean n)^2, the inverse of
+    the slope's variance per unit of onset jitter (0 where no period).
+
+    A piece of three slips fits its period from two gaps, a train's end from eight: with
+    the same onset jitter its period is 30 times less certain (sum 2 against 60), and a
+    join that measures the gap between them in their plain mean period takes half of that
+    error (novag43 at 1.5 mm/s, 3 dB, ``--seed 1`` of the real-background benchmark: a head
+    piece of the recording's events at 18-21.5 ms gaps before a 17.4 ms train, its gap
+    6.4 train periods, 6.0 of the mean: five slips inferred between)."""
+    ts = np.asarray(t, dtype=float)
+    if ts.size < 2 or not np.isfinite(period) or period <= 0:
+        return 0.0
+    n = np.concatenate(([0.0], np.cumsum(np.maximum(np.rint(np.diff(ts) / period), 1.0))))
+    return float(np.sum((n - n.mean()) ** 2))
 
 
 def _fitted_grid(t: np.ndarray, weak_s: np.ndarray, rules: PeriodRules, *,
@@ -797,11 +884,12 @@ def _join(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.n
     for members, kind in zip(bursts[1:], counted[1:], strict=True):
         members = sorted(members)
         prev = out[-1]
-        p0, _, end0, half0 = _fitted_grid([m[0] for m in prev[-WINDOW_GAPS - 1:] if m[1] >= 0],
-                                          weak_s, rules)
-        p1, start1, _, half1 = _fitted_grid(
-            [m[0] for m in members[:WINDOW_GAPS + 1] if m[1] >= 0], weak_s, rules)
-        k = _whole_periods(members[0][0] - prev[-1][0], p0, p1, rules)
+        t0 = [m[0] for m in prev[-WINDOW_GAPS - 1:] if m[1] >= 0]
+        t1 = [m[0] for m in members[:WINDOW_GAPS + 1] if m[1] >= 0]
+        p0, _, end0, half0 = _fitted_grid(t0, weak_s, rules)
+        p1, start1, _, half1 = _fitted_grid(t1, weak_s, rules)
+        k = _whole_periods(members[0][0] - prev[-1][0], p0, p1, rules,
+                           w0=_period_weight(t0, p0), w1=_period_weight(t1, p1))
         if k:
             bridge = _fill(prev[-1][0], members[0][0], k, times, weak, scores, rules)
             out[-1] = prev + bridge + members
