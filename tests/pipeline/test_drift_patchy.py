@@ -167,3 +167,19 @@ def test_long_patchy_motion_counted_on_from_its_bursts(tmp_path):
     ok = np.abs(counts.n_cycles - n_trains) <= np.maximum(3, 0.05 * n_trains)
     assert ok[long].all(), (counts.n_cycles, n_trains)
     assert not (counts.crepitus & ~crepitus).any(), (counts.crepitus, crepitus)
+
+
+def test_sparse_pieces_of_a_run_leave_a_patch_to_the_periodicity(tmp_path):
+    """Session 4001 of ``--first-seed 4000``: a 22 s motion with 1988 slips of trains whose
+    period steps from 13 to 7.5 ms in a patch at 75-77.4 s (slips scoring 5-7 noise sds,
+    few above the threshold). The run's events there are pieces of 3-5 slips 47-98 ms
+    apart, and their spans were covered, so the gated peaks' periodicity (7.4-7.9 ms) was
+    not looked for there: 1763 counted on main of f8ea462 (11.3 % short). A sparse piece
+    now covers nothing (`periodic._sparse_pieces`): 1862 (6.3 % short; still outside
+    max(3, 5 %)); no false crepitus."""
+    counts, n_trains, crepitus = _held_out_session(tmp_path, 4001, first_seed=4000)
+    long = n_trains > 1900
+    assert long.sum() == 1, n_trains
+    assert (counts.n_cycles[long] >= 0.92 * n_trains[long]).all(), (counts.n_cycles, n_trains)
+    assert (counts.n_cycles[long] <= n_trains[long]).all(), (counts.n_cycles, n_trains)
+    assert not (counts.crepitus & ~crepitus).any(), (counts.crepitus, crepitus)

@@ -75,6 +75,9 @@ OFF_GRID = 0.25
 #: gated candidate (the background fills ~5 % of slots on the real recordings; a train
 #: seen at twice its period fills 25-40 % of them at 0-3 dB).
 QUIET_HALF_SLOTS = 0.1
+#: A piece cut out of a run whose median gap is more than this many times that of the
+#: run's longest piece is sparse: at most one slip in this many is seen there.
+SPARSE_GAP = 2.0
 #: A frame measured on the gated peaks (too few above ``periodicity_gate_sigma``) is
 #: periodic only when peaks at random share its lag this rarely, over all lags tried.
 PERIODICITY_CHANCE = 1e-4
@@ -385,8 +388,8 @@ def _covered(bursts: list[list[tuple[float, int]]], counted: list[str], times: n
     for: each burst's span without the holes the clean-up (`_tidy`) cuts inside it. A run of
     events can span a whole motion while its period steps at a friction patch's edge; the
     patch's stretch that `_split_off_period` cuts out is left to the periodicity. What the
-    clean-up trims off a burst's ends stays covered (background beyond a train's edge).
-    `memo`: `_tidy`'s."""
+    clean-up trims off a burst's ends stays covered (background beyond a train's edge);
+    a piece whose slips lie far apart (`_sparse_pieces`) covers nothing. `memo`: `_tidy`'s."""
     out: list[tuple[float, float]] = []
     for members, kind in zip(bursts, counted, strict=True):
         pieces = _tidy([members], [kind], times, weak, scores, rules, split=True,
@@ -396,7 +399,9 @@ def _covered(bursts: list[list[tuple[float, int]]], counted: list[str], times: n
             continue
         inner = [t for q in pieces for t in (q[0][0], q[-1][0])][1:-1]
         ends = [members[0][0], *inner, members[-1][0]]
-        out += list(zip(ends[::2], ends[1::2], strict=True))
+        spans = zip(ends[::2], ends[1::2], strict=True)
+        out += [span for span, sparse in zip(spans, _sparse_pieces(pieces), strict=True)
+                if not sparse]
     return out
 
 
@@ -1303,3 +1308,19 @@ def _beyond_chance(t: np.ndarray, period: float, share: float, rules: PeriodRule
     if n_lags is None:
         n_lags = max((win / 2 - rules.min_period_s) / (2 * tol), 1.0)
     return float(binom.sf(round(share * m) - 1, m, p0)) * n_lags <= PERIODICITY_CHANCE
+
+
+def _sparse_pieces(pieces: list[list[tuple[float, int]]]) -> list[bool]:
+    """Per piece of one run (as `_tidy` cuts it), whether it is sparse: its median gap more
+    than `SPARSE_GAP` times that of the run's longest piece. Such a piece does not count
+    the slips of its span (`_covered` leaves it to the periodicity).
+
+    In a friction patch the period steps (13 -> 7.5 ms, seed 4001 at 75-77 s) and the slips
+    score 5-7 noise sds: the run's events there are its patch's strongest slips only,
+    47-98 ms apart, and the clean-up keeps them as pieces of 3-5; covered, they kept the
+    gated peaks' periodicity (7.4-7.9 ms, shared by 0.6-0.97 of them) out of 0.4 s spans
+    each, and those slips were counted by nothing.
+    """
+    gaps = [median(np.diff(slip_times(q))) if len(q) > 1 else np.nan for q in pieces]
+    ref = gaps[int(np.argmax([len(q) for q in pieces]))]
+    return [bool(g > SPARSE_GAP * ref) for g in gaps]
