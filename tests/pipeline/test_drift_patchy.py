@@ -175,11 +175,13 @@ def test_sparse_pieces_of_a_run_leave_a_patch_to_the_periodicity(tmp_path):
     few above the threshold). The run's events there are pieces of 3-5 slips 47-98 ms
     apart, and their spans were covered, so the gated peaks' periodicity (7.4-7.9 ms) was
     not looked for there: 1763 counted on main of f8ea462 (11.3 % short). A sparse piece
-    now covers nothing (`periodic._sparse_pieces`): 1862 (6.3 % short; still outside
-    max(3, 5 %)); no false crepitus."""
+    now covers nothing (`periodic._sparse_pieces`): 1862; with the share of a periodicity
+    stretch's found slips taken over its whole grid (`periodic._stretch_slips`), 1897,
+    within max(3, 5 %); no false crepitus."""
     counts, n_trains, crepitus = _held_out_session(tmp_path, 4001, first_seed=4000)
     long = n_trains > 1900
     assert long.sum() == 1, n_trains
-    assert (counts.n_cycles[long] >= 0.92 * n_trains[long]).all(), (counts.n_cycles, n_trains)
+    ok = np.abs(counts.n_cycles - n_trains) <= np.maximum(3, 0.05 * n_trains)
+    assert ok[long].all(), (counts.n_cycles, n_trains)
     assert (counts.n_cycles[long] <= n_trains[long]).all(), (counts.n_cycles, n_trains)
     assert not (counts.crepitus & ~crepitus).any(), (counts.crepitus, crepitus)

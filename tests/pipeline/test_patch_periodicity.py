@@ -53,3 +53,27 @@ def test_no_stretch_past_a_trains_end_into_the_background(seed):
     t = tracked.times_s[tracked.burst_ids >= 0]
     assert np.count_nonzero(t > train[-1] + 2.5 * PERIOD_S) <= 1, t[t > train[-1]]
     assert np.count_nonzero((t >= train[0] - 1e-3) & (t <= train[-1] + 1e-3)) >= train.size
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_train_whose_missed_slips_leave_no_peak_is_counted(seed):
+    """A 1 s train at 7.5 ms of which 7 slips in 10 score 6-7.5 noise sds (above the
+    periodicity gate, below the threshold) and the others leave no candidate at all (seed
+    4001 of ``eval_detect.py --case drift-patchy --first-seed 4000`` at 75.6-76.1 s). Its
+    frames are periodic, but the share of found slips was taken over the filled slots
+    only, all empty here, and the stretch was dropped (main of f8ea462: 51, 0, 124, 59 of
+    134 counted); over the whole grid it is 0.7 (`periodic._stretch_slips`)."""
+    rng = np.random.default_rng(200 + seed)
+    train = np.arange(1.0, 2.0, 0.0075)
+    seen = rng.uniform(size=train.size) < 0.7
+    t = np.round(train[seen] + rng.normal(0.0, 1e-4, seen.sum()), 5)
+    noise = np.round(np.sort(rng.uniform(0.0, 3.0, 30)), 5)  # below the gate
+    times = np.concatenate((t, noise))
+    scores = np.concatenate((rng.uniform(6.0, 7.5, t.size), rng.uniform(1.0, 3.5, noise.size)))
+    order = np.argsort(times, kind="stable")
+    tracked = periodic.track_bursts(times[order], scores[order], np.zeros(0, dtype=np.int64),
+                                    RULES, span_s=(0.0, 3.0))
+    got = tracked.times_s[tracked.burst_ids >= 0]
+    inside = (got >= train[0] - 1e-3) & (got <= train[-1] + 1e-3)
+    assert 0.55 * train.size <= np.count_nonzero(inside) <= train.size, np.count_nonzero(inside)
+    assert np.all(inside), got[~inside]

@@ -236,19 +236,17 @@ def _periodicity_bursts_loop(times, seeds, weak, scores, rules, covered):
         if idx.size < rules.min_events:
             continue
         members: list[tuple[float, int]] = []
-        slots: list[tuple[float, int]] = []
         for n in range(idx.size - 1):
             members.append((float(t[n]), int(idx[n])))
             ratio = (t[n + 1] - t[n]) / (0.5 * (local[n] + local[n + 1]))
             k = round(ratio)
             # only a gap of whole periods holds missed slips (others are left as they are)
             if 2 <= k <= rules.max_missed + 1 and abs(ratio - k) <= rules.period_tolerance:
-                fill = periodic._fill(t[n], t[n + 1], k, times, weak, scores, rules)
-                members += fill
-                slots += fill
+                members += periodic._fill(t[n], t[n + 1], k, times, weak, scores, rules)
         members.append((float(t[-1]), int(idx[-1])))
-        found = sum(1 for _, c in slots if c >= 0)
-        if slots and found < rules.min_found_fraction * len(slots):
+        # the share of found slips over the whole grid (issue 13: `_stretch_slips`)
+        found = sum(1 for _, c in members if c >= 0)
+        if found < rules.min_found_fraction * len(members):
             continue
         out.append(members)
     return out

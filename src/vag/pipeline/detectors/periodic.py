@@ -1186,8 +1186,16 @@ def _stretch_slips(stretches: list[list[tuple[float, float, float]]], times: np.
                    seeds: np.ndarray, weak: np.ndarray, scores: np.ndarray, rules: PeriodRules,
                    *, gated: bool = False) -> list[list[tuple[float, int]]]:
     """The slips of each stretch: its `seeds` on the period's grid, the empty slots filled
-    from `weak` (`_fill`); a stretch whose slots are mostly empty is dropped. `gated`: the
-    seeds are the gated peaks themselves, so the share of found slips is taken over all."""
+    from `weak` (`_fill`); a stretch whose grid is mostly empty (found slips, seeds
+    included, less than ``min_found_fraction`` of its slips) is dropped.
+
+    The share is taken over the whole grid, not over the filled slots alone: the stretch's
+    frames already show the period in the seeds, and where a train's slips either pass
+    the periodicity gate or leave no candidate at all (seed 4001 of the drift-patchy case
+    at 75.56-76.06 s: 48 seeds on the 7.5 ms grid, 56 of its 63 slips found) its few
+    filled slots are mostly empty and the train was dropped, while frames at a multiple
+    of its period were kept. `gated`: the seeds are the gated peaks themselves, of which
+    only those in phase and chained to the stretch's ends are kept."""
     wt = times[seeds]
     out = []
     for st in stretches:
@@ -1211,21 +1219,16 @@ def _stretch_slips(stretches: list[list[tuple[float, float, float]]], times: np.
         if idx.size < rules.min_events:
             continue
         members: list[tuple[float, int]] = []
-        slots: list[tuple[float, int]] = []
         for n in range(idx.size - 1):
             members.append((float(t[n]), int(idx[n])))
             ratio = (t[n + 1] - t[n]) / (0.5 * (local[n] + local[n + 1]))
             k = round(ratio)
             # only a gap of whole periods holds missed slips (others are left as they are)
             if 2 <= k <= rules.max_missed + 1 and abs(ratio - k) <= rules.period_tolerance:
-                fill = _fill(t[n], t[n + 1], k, times, weak, scores, rules)
-                members += fill
-                slots += fill
+                members += _fill(t[n], t[n + 1], k, times, weak, scores, rules)
         members.append((float(t[-1]), int(idx[-1])))
-        if gated:
-            slots = members
-        found = sum(1 for _, c in slots if c >= 0)
-        if slots and found < rules.min_found_fraction * len(slots):
+        found = sum(1 for _, c in members if c >= 0)
+        if found < rules.min_found_fraction * len(members):
             continue
         out.append(members)
     return out
