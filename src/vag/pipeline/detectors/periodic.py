@@ -657,11 +657,10 @@ RAMP_GAPS = 2.5
 def _off_grid_ends(members: list[tuple[float, int]], weak_s: np.ndarray, rules: PeriodRules,
                    ) -> list[tuple[float, int]]:
     """`members` (sorted) without a short end group (two to `WINDOW_GAPS` slips, no more
-    than `RAMP_GAPS` periods apart) that
-    reaches the train only across an empty gap of more than `RAMP_GAPS` periods that is
-    no whole number of them (by more than `OFF_GRID`), the period and the grid's time at
-    the gap fitted over the train's found slips next to it (`_fitted_grid`, as `_join`),
-    where the train's gap next to it is whole (`_steady`).
+    than `RAMP_GAPS` periods apart) that reaches the train only across an empty gap of more
+    than `RAMP_GAPS` periods that is no whole number of them (by more than `OFF_GRID`), the
+    period and the grid's time at the gap fitted over the train's found slips next to it
+    (`_fitted_grid`, as `_join`), where the train's gap next to it is whole (`_steady`).
 
     A train's phase does not jump while it slides (`_off_phase`, for a piece beside a train),
     so slips that many periods off its grid with none between are not its slips; the
