@@ -1090,17 +1090,26 @@ def _lag_shares(t: np.ndarray, rules: PeriodRules,
     if cand.size == 0:
         return cand, cand, lags, np.zeros((0, n, 8), dtype=bool)
     cand = cand[np.concatenate(([True], cand[1:] != cand[:-1]))] * step
+    share, hit, n_eligible = _shares(t, lags, cand, rules)
+    share[n_eligible < rules.periodicity_min_events // 2] = 0.0
+    return cand, share, lags, hit
+
+
+def _shares(t: np.ndarray, lags: np.ndarray, cand: np.ndarray, rules: PeriodRules
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per candidate lag of `cand` [shape=(k,)]: the share of the events of a frame (times
+    `t`, their next 8 `lags`) that could show a successor that lag later and do; which of
+    the lags hit it [shape=(k, n, 8)]; how many events could (an event near the frame's end
+    cannot show its successor)."""
     tol = np.minimum(rules.slot_tolerance_s, rules.period_tolerance * cand)
     hit = lags - cand[:, None, None]
     hit = np.abs(hit, out=hit) <= tol[:, None, None]
-    # an event near the frame's end cannot show its successor: count only those that could
     eligible = t <= (t[-1] - cand + tol)[:, None]
     n_eligible = np.add.reduce(eligible, axis=1)
     # (an event's 8 hits are 8 bytes: any of them is the uint64 of them nonzero)
     share = (np.add.reduce((hit.view(np.uint64)[:, :, 0] != 0) & eligible, axis=1)
              / np.maximum(n_eligible, 1))
-    share[n_eligible < rules.periodicity_min_events // 2] = 0.0
-    return cand, share, lags, hit
+    return share, hit, n_eligible
 
 
 def _next_lags(t: np.ndarray) -> np.ndarray:
@@ -1377,15 +1386,11 @@ def _share_at(t: np.ndarray, lag: float, rules: PeriodRules) -> tuple[float, flo
     """(the median of the lags near `lag`, the share of the events of a frame, times `t`,
     that could show a successor that `lag` later and do, among their next 8)."""
     lags = _next_lags(t)
-    tol = min(rules.slot_tolerance_s, rules.period_tolerance * lag)
-    hit = np.abs(lags - lag) <= tol
-    eligible = t <= t[-1] - lag + tol
-    m = int(np.count_nonzero(eligible))
-    if m < rules.periodicity_min_events // 2:
+    share, hit, n_eligible = _shares(t, lags, np.array([lag]), rules)
+    if n_eligible[0] < rules.periodicity_min_events // 2:
         return lag, 0.0
-    near = lags[hit]
-    return (median(near) if near.size else lag,
-            float(np.count_nonzero((hit.view(np.uint64)[:, 0] != 0) & eligible) / m))
+    near = lags[hit[0]]
+    return median(near) if near.size else lag, float(share[0])
 
 
 def _beyond_chance(t: np.ndarray, period: float, share: float, rules: PeriodRules, *,
