@@ -224,7 +224,7 @@ def _correlation_spectra(sos_key: bytes, h_bytes: bytes, m: int, dtype: str
     (r = 1) samples, halved: as Z is zero from m / 2 on,
     ``z[2 j + r] = (1 / m) sum_k (Z_k e^(2 pi i k r / m)) e^(2 pi i k j / (m / 2))``, an
     inverse FFT of length m / 2 each (cached)."""
-    even = _correlation_spectrum(sos_key, h_bytes, m, "c16")
+    even = _correlation_spectrum(sos_key, h_bytes, m)
     odd = even * _unit(np.arange(even.size) * (2 * np.pi / m))
     out = (even.astype(dtype) * 0.5, odd.astype(dtype) * 0.5)
     for a in out:
@@ -232,10 +232,9 @@ def _correlation_spectra(sos_key: bytes, h_bytes: bytes, m: int, dtype: str
     return out
 
 
-def _correlation_spectrum(sos_key: bytes, h_bytes: bytes, m: int, dtype: str
-                          ) -> np.ndarray:
-    """``2 |H|^2 conj(T)`` over the non-negative frequencies below Nyquist (cached: blocks
-    repeat their length), in the complex `dtype`.
+def _correlation_spectrum(sos_key: bytes, h_bytes: bytes, m: int) -> np.ndarray:
+    """``2 |H|^2 conj(T)`` over the non-negative frequencies below Nyquist (complex128;
+    `_correlation_spectra` caches what is made of it).
 
     The template is geometric, ``h[j] = q^j`` (``q = h[1]``), so its spectrum is the sum
     ``T = (1 - (q z)^L) / (1 - q z)``, ``z = exp(-i w)``: no FFT of length `m`.
@@ -245,9 +244,7 @@ def _correlation_spectrum(sos_key: bytes, h_bytes: bytes, m: int, dtype: str
     w = np.arange(gain.size) * (2 * np.pi / m)
     qz = _unit(-w) * h[1]
     template = (1 - h[-1] * qz * _unit(-w * (h.size - 1))) / (1 - qz)
-    out = np.multiply(gain, np.conj(template, out=template), out=template).astype(dtype)
-    out.setflags(write=False)
-    return out
+    return np.multiply(gain, np.conj(template, out=template), out=template)
 
 
 def _unit(angle: np.ndarray) -> np.ndarray:
