@@ -339,10 +339,15 @@ def test_two_peaks_between_two_slips_are_no_slips_of_the_train(name, velocity_mm
 def _assert_no_false_event(false, ev, inj, *, recall: float) -> None:
     """No false event in an injected run, the train found (`recall`) and counted within
     max(3, 5 %)."""
-    truth = inj.breakaway_s
     assert int(false.sum()) == 0, ev.times_s[false]
     found = ev.times_s[ev.in_burst & ~ev.inferred]
-    assert near(truth, found).mean() >= recall
+    assert near(inj.breakaway_s, found).mean() >= recall
+    _assert_counted(ev, inj)
+
+
+def _assert_counted(ev, inj) -> None:
+    """The burst events over the injected train count it within max(3, 5 %)."""
+    truth = inj.breakaway_s
     span = ev.in_burst & (ev.times_s >= inj.start_s - 0.01) & (ev.times_s <= inj.end_s + 0.01)
     assert abs(int(span.sum()) - truth.size) <= max(3, 0.05 * truth.size)
 
@@ -417,9 +422,7 @@ def test_octave_above_doubles_a_period_whose_odd_slots_are_the_backgrounds():
 def test_inferred_slips_are_not_put_half_way_between_the_slips():
     false, ev, inj = _injected_run("novag1", 1.5, 1.0575625848007857, 0.0)
     assert int(false.sum()) <= 1, ev.times_s[false]
-    truth = inj.breakaway_s
-    span = ev.in_burst & (ev.times_s >= inj.start_s - 0.01) & (ev.times_s <= inj.end_s + 0.01)
-    assert abs(int(span.sum()) - truth.size) <= max(3, 0.05 * truth.size)
+    _assert_counted(ev, inj)
 
 
 def test_a_join_measures_its_gap_in_the_more_certain_period():
