@@ -458,12 +458,11 @@ def _refit_inferred(members: list[tuple[float, int]], times: np.ndarray, weak: n
     another number: a local period of half the train's had put a slip half-way in each
     gap); where they are no whole number apart the burst is cut there (the slips were
     inferred on a period the found ones do not share)."""
-    c = np.fromiter((m[1] for m in members), dtype=np.int64, count=len(members))
-    f = np.flatnonzero(c >= 0)
+    f = np.flatnonzero(slip_candidates(members) >= 0)
     runs = np.flatnonzero(np.diff(f) > 1)  # found slips f[q], f[q + 1] with inferred between
     if runs.size == 0:
         return [members]
-    tf = np.array([members[i][0] for i in f])
+    tf = slip_times(members)[f]
     # the harmonic periods of every run's window of found gaps at once (as `local_periods`)
     pad = np.full(WINDOW_GAPS, np.nan)
     windows = np.lib.stride_tricks.sliding_window_view(
@@ -745,7 +744,7 @@ def _period_weight(t: list[float] | np.ndarray, period: float) -> float:
     ts = np.asarray(t, dtype=float)
     if ts.size < 2 or not np.isfinite(period) or period <= 0:
         return 0.0
-    n = np.concatenate(([0.0], np.cumsum(np.maximum(np.rint(np.diff(ts) / period), 1.0))))
+    n = _slot_numbers(np.diff(ts) / period)
     return float(np.sum((n - n.mean()) ** 2))
 
 
@@ -782,7 +781,7 @@ def _fitted_grid(t: np.ndarray, weak_s: np.ndarray, rules: PeriodRules, *,
         q = p
         for _ in range(2):  # numbered on p, then on the period of the stretches if split
             r = gaps / q
-            n = np.concatenate(([0.0], np.cumsum(np.maximum(np.rint(r), 1.0))))
+            n = _slot_numbers(r)
             # a gap that is no whole number of periods (by more than `OFF_GRID`) leaves the
             # phase across it open: the stretches on either side share the period only
             seg = np.concatenate(([0], np.cumsum((np.rint(r) < 1)
@@ -803,15 +802,25 @@ def _fitted_grid(t: np.ndarray, weak_s: np.ndarray, rules: PeriodRules, *,
         else:
             slope = q
         w = min(rules.slot_tolerance_s, rules.period_tolerance * slope / 2)
-        j = np.searchsorted(weak_s, half - w)
-        share = float(np.mean((j < weak_s.size)
-                              & (weak_s[np.minimum(j, weak_s.size - 1)] <= half + w))
-                      ) if weak_s.size and half.size else 0.0
+        share = float(np.mean(_held(weak_s, half, w))) if weak_s.size and half.size else 0.0
         fit = (float(slope), float(phase), float(end), share)
         if share < rules.min_found_fraction or slope / 2 < rules.min_period_s:
             return fit
         p = slope / 2
     return float(p), fit[1], fit[2], np.nan
+
+
+def _slot_numbers(ratios: np.ndarray) -> np.ndarray:
+    """The slot number of each found slip from its gaps in periods (`ratios`): the first at
+    0, then the running sum of the rounded gaps (at least one slot each)."""
+    return np.concatenate(([0.0], np.cumsum(np.maximum(np.rint(ratios), 1.0))))
+
+
+def _held(weak_s: np.ndarray, slots: np.ndarray, w: float) -> np.ndarray:
+    """Per slot time of `slots`, whether a gated candidate (times `weak_s`, sorted, not
+    empty) lies within `w` of it."""
+    j = np.searchsorted(weak_s, slots - w)
+    return (j < weak_s.size) & (weak_s[np.minimum(j, weak_s.size - 1)] <= slots + w)
 
 
 def _piecewise_grid(t: np.ndarray, n: np.ndarray, seg: np.ndarray,
@@ -865,13 +874,11 @@ def _octave_above(t: np.ndarray, weak_s: np.ndarray, rules: PeriodRules, *,
     ts = np.asarray(t, dtype=float)
     if not np.isfinite(p) or ts.size < 3 or not weak_s.size:
         return p
-    n = np.concatenate(([0.0], np.cumsum(np.maximum(np.rint(np.diff(ts) / p), 1.0))))
+    n = _slot_numbers(np.diff(ts) / p)
     slots = first + np.arange(n[-1] + 1) * p
     if slots.size < 2 * WINDOW_GAPS + 1:
         return p
-    w = min(rules.slot_tolerance_s, rules.period_tolerance * p)
-    j = np.minimum(np.searchsorted(weak_s, slots - w), weak_s.size - 1)
-    held = (weak_s[j] >= slots - w) & (weak_s[j] <= slots + w)
+    held = _held(weak_s, slots, min(rules.slot_tolerance_s, rules.period_tolerance * p))
     odd, even = np.mean(held[1::2]), np.mean(held[::2])
     return 2 * p if odd < rules.min_found_fraction * even else p
 
