@@ -327,7 +327,7 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
     for members in _periodicity_bursts(times, np.flatnonzero(scores > rules.periodicity_gate),
                                        weak, scores, rules, covered):
         inside = _within(slip_times(members), covered, rules.slot_tolerance_s)
-        members = [m for m, x in zip(members, inside.tolist(), strict=True) if not x]
+        members = list(itertools.compress(members, (~inside).tolist()))
         if len(members) >= rules.min_events:
             bursts.append(members)
             periodic_flags.append(True)
@@ -1017,19 +1017,48 @@ _RANK = {"events": 0, "period": 1, "periodicity": 2}
 def _merge(bursts: list[list[tuple[float, int]]], counted: list[str],
            ) -> tuple[list[list[tuple[float, int]]], list[str]]:
     """The bursts in time order, those that overlap merged (each slip once)."""
-    merged: list[tuple[dict, str]] = []
-    starts = [min(members)[0] for members in bursts]  # (t, c) pairs: the least t first
+    # (sorted: a burst's least and largest slip, and as it is returned where its slips are
+    # distinct; sorting the sorted slips costs a third of `min`'s tuple comparisons)
+    ordered = [sorted(members) for members in bursts]
+    # [slips keyed (None while one burst's slips are all distinct), its sorted slips,
+    # kind, the largest time]
+    merged: list[list] = []
+    starts = [members[0][0] for members in ordered]  # (t, c) pairs: the least t first
     for n in sorted(range(len(bursts)), key=starts.__getitem__):
         members, flag = bursts[n], counted[n]
-        # key a found slip by its candidate, an inferred one by its time
-        keyed = {(m[1] if m[1] >= 0 else ("inf", round(m[0], 6))): m for m in members}
-        if merged and starts[n] <= max(merged[-1][0].values())[0]:
-            prev, prev_flag = merged[-1]
-            prev.update(keyed)
-            merged[-1] = (prev, max(prev_flag, flag, key=_RANK.get))
+        if merged and starts[n] <= merged[-1][3]:
+            entry = merged[-1]
+            if entry[0] is None:
+                entry[0] = _keyed(entry[1])
+            entry[0].update(_keyed(members))
+            entry[2] = max(entry[2], flag, key=_RANK.get)
+            entry[3] = max(entry[0].values())[0]
+        elif _distinct(ordered[n]):  # its slips, keyed: the slips themselves
+            merged.append([None, ordered[n], flag, ordered[n][-1][0]])
         else:
-            merged.append((keyed, flag))
-    return [sorted(k.values()) for k, _ in merged], [f for _, f in merged]
+            keyed = _keyed(members)
+            merged.append([keyed, None, flag, max(keyed.values())[0]])
+    return ([members if keyed is None else sorted(keyed.values())
+             for keyed, members, _, _ in merged], [e[2] for e in merged])
+
+
+def _keyed(members: list[tuple[float, int]]) -> dict:
+    """A burst's slips by their key: a found slip's candidate, an inferred one's time (to
+    the microsecond); of slips with one key the last."""
+    return {(m[1] if m[1] >= 0 else ("inf", round(m[0], 6))): m for m in members}
+
+
+def _distinct(ordered: list[tuple[float, int]]) -> bool:
+    """Whether no two of the sorted slips have one `_keyed` key (then the keyed slips are
+    the slips themselves): found ones of increasing candidates (as a train's slips are;
+    others are left to `_keyed` itself), inferred ones over 2 us apart (times that far
+    apart round to different microseconds)."""
+    c = slip_candidates(ordered)
+    inferred = c < 0
+    found = c[~inferred]
+    if not (found[1:] > found[:-1]).all():
+        return False
+    return not inferred.any() or bool((np.diff(slip_times(ordered)[inferred]) > 2e-6).all())
 
 
 def _assemble(times: np.ndarray, strong: np.ndarray, bursts: list[list[tuple[float, int]]],
