@@ -209,3 +209,35 @@ def test_blocks_equal_with_the_whole_detection_function(rate):
         ref = _engine.process_block(x[a:b], a, s, e, x.size, plan, whole, None)
         for name in ("frame_median", "frame_mad", "frame_flat", "peaks", "onsets", "values"):
             assert np.array_equal(getattr(got, name), getattr(ref, name)), name
+
+
+@pytest.mark.parametrize("scale", [1.0, 3e-7, 2.0**90])
+@pytest.mark.parametrize("rate", [8000.0, 20000.0])
+def test_engine_on_the_unscaled_magnitude_is_bit_for_bit(rate, scale, monkeypatch):
+    """The engine picks the peaks and takes the frame statistics of `matched_magnitude`'s
+    float32 magnitude, dividing only what it keeps: every block's output (inner blocks,
+    the last one with its float64 direct sum, a block with a NaN) is what the scaled
+    float64 detection function gives."""
+    from vag.pipeline.detectors import _engine, matched
+
+    plan = _plan(rate, MATCHED)
+    x = _signal(round(19.3 * rate), rate, 7) * scale
+    x[round(3.1 * rate)] = np.nan
+    det = DETECTORS["matched"]
+
+    def outputs():
+        work = _engine.Workspace()
+        return [_engine.process_block(x[a:b], a, s, e, x.size, plan, det.function,
+                                      det.onset_fraction, work)
+                for a, s, e, b in _engine.block_spans(x.size, plan)]
+
+    ours = outputs()
+    monkeypatch.delattr(matched.matched_detection, "magnitude")
+    theirs = outputs()
+    assert len(ours) == len(theirs) == 3
+    for a, b in zip(ours, theirs, strict=True):
+        for field in dataclasses.fields(a):
+            u, v = getattr(a, field.name), getattr(b, field.name)
+            assert np.asarray(u).dtype == np.asarray(v).dtype
+            assert np.array_equal(u, v, equal_nan=True), field.name
+    assert ours[1].peaks.size > 50

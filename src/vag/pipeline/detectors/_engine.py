@@ -299,9 +299,10 @@ def _onsets(d: np.ndarray, peaks: np.ndarray, span: int, fraction: float | None)
     return np.where(below.any(axis=1), onset, np.maximum(peaks - span, 0))
 
 
-def _frame_stats(d: np.ndarray, frame_len: int, work: Workspace | None = None
-                 ) -> tuple[np.ndarray, np.ndarray]:
-    """Median and MAD of `d` per frame (the last frame may be shorter).
+def _frame_stats(d: np.ndarray, frame_len: int, work: Workspace | None = None, *,
+                 divisor: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Median and MAD of ``d / divisor`` (in float64) per frame (the last frame may be
+    shorter).
 
     From every k-th sample, k = frame_len // `STAT_SAMPLES` (256-511 per frame): `d` is smooth (its
     bandwidth is the band's), so more samples add cost but hardly information.
@@ -316,6 +317,8 @@ def _frame_stats(d: np.ndarray, frame_len: int, work: Workspace | None = None
     for f in frames:
         rows = work.array("frames", f.size).reshape(f.shape)
         np.copyto(rows, f)
+        if divisor != 1.0:
+            rows /= divisor
         dev = work.array("deviations", f.size).reshape(f.shape)
         np.copyto(dev, rows)  # (from the packed copy: reading the strided `f` again costs 3x)
         m = _row_medians(rows, in_place=True)
@@ -378,14 +381,18 @@ def process_block(x_ext: np.ndarray, ext_start: int, block_start: int, block_sto
     lo, hi = block_start - ext_start, block_stop - ext_start
     # what is read of d: the block, and the peak window beyond its end (`_window_peaks`)
     needed = min(x_ext.size, hi + plan.separation)
+    divisor = 1.0  # d / divisor is the detection function (`_scaled_magnitude`)
     if getattr(detection, "raw_span", False):  # it band-passes in its own spectrum
-        d = detection(x_ext, plan.sampling_rate, plan=plan, needed=needed,
-                      at_start=ext_start == 0, at_end=ext_start + x_ext.size == n_samples,
-                      work=work)
+        scaled = _scaled_magnitude(detection, onset_fraction)
+        d = (scaled or detection)(x_ext, plan.sampling_rate, plan=plan, needed=needed,
+                                  at_start=ext_start == 0,
+                                  at_end=ext_start + x_ext.size == n_samples, work=work)
+        if scaled:
+            d, divisor = d
     else:
         d = detection(_bandpass(x_ext, plan.sos, work), plan.sampling_rate, plan=plan,
                       needed=needed)
-    median, mad = _frame_stats(d[lo:hi], plan.frame_len, work)
+    median, mad = _frame_stats(d[lo:hi], plan.frame_len, work, divisor=divisor)
     flat = _flat_frames(x_ext, lo, hi, plan.frame_len)
     # the filter and the Hilbert transform ring at the ends of the recording itself
     first, last = plan.edge - ext_start, n_samples - plan.edge - ext_start
@@ -396,7 +403,16 @@ def process_block(x_ext: np.ndarray, ext_start: int, block_start: int, block_sto
                        peak_abs=_peak_abs(x_ext[lo:hi]),
                        peaks=(peaks + ext_start).astype(np.int64),
                        onsets=(onsets + ext_start).astype(np.int64),
-                       values=d[peaks].astype(np.float64))
+                       values=d[peaks].astype(np.float64) / divisor)
+
+
+def _scaled_magnitude(detection: Callable[..., Any], onset_fraction: float | None
+                      ) -> Callable[..., tuple[np.ndarray, float]] | None:
+    """The detection's ``magnitude`` (its attribute: ``(m, divisor)``, the function
+    ``m / divisor`` in float64, `m` perhaps float32, in the same order and ties), where the
+    engine reads no more than that order of `d` (no onset rule): the peaks are picked on
+    `m` and only what is kept is divided (`matched.matched_magnitude`)."""
+    return getattr(detection, "magnitude", None) if onset_fraction is None else None
 
 
 def _peak_abs(x: np.ndarray) -> float:

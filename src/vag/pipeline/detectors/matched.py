@@ -103,18 +103,41 @@ def matched_detection(x: np.ndarray, sampling_rate: float, *, plan: DetectorPlan
     np.ndarray [shape=(n,), float64]
         Detection function, mic units, >= 0 (NaN beyond `needed` where not computed).
     """
+    magnitude, divisor = matched_magnitude(x, sampling_rate, plan=plan, needed=needed,
+                                           at_start=at_start, at_end=at_end, work=work)
+    d = np.empty(x.size) if work is None else work.array("matched", x.size)
+    return np.divide(magnitude, np.float64(divisor), out=d)  # (in float64)
+
+
+def matched_magnitude(x: np.ndarray, sampling_rate: float, *, plan: DetectorPlan,
+                      needed: int | None = None, at_start: bool = True,
+                      at_end: bool = True, work: Workspace | None = None
+                      ) -> tuple[np.ndarray, float]:
+    """`matched_detection` as ``(m, divisor)``, ``d = m.astype(float64) / divisor``.
+
+    `m` is the correlation's magnitude before the scaling, float32 where it is computed in
+    single precision (every block but a recording's last, whose last L - 1 outputs are a
+    float64 direct sum; float64 for a non-finite `x`). Dividing by the positive `divisor`
+    keeps the order of float32 values and ties (their gaps, 2^-24 relative or more, stay
+    apart in float64): the block engine picks the peaks of `m` itself, and divides only
+    what it keeps (the peaks' values, the samples of the frame statistics). Parameters as
+    `matched_detection`'s.
+    """
     n = x.size
     if n < 2:  # nothing to band-pass (as the engine's band-pass of under 2 samples)
-        return np.zeros(n)
+        return np.zeros(n), 1.0
     h = slip_template(sampling_rate, frequency_hz=plan.template_frequency_hz,
                       damping_ratio=plan.template_damping_ratio)
     sos_key = np.ascontiguousarray(plan.sos, dtype=np.float64).tobytes()
     left, right = plan.pad * at_start, plan.pad * at_end
     m = 2 * fft.next_fast_len((left + n + right + 1) // 2, real=True)
     buf, scale = _continued(x, left, right, m, plan.sos.shape[0], work)
-    d = np.empty(n) if work is None else work.array("matched", n)
     head = max(0, n - h.size + 1)  # z[:head] needs y_a[:n] only: one product of spectra
     tail = head < n and (needed is None or needed > head)
+    # float32 where every output is: the spectrum's (the tail's direct sum is float64)
+    dtype = np.float32 if buf.dtype == np.float32 and not tail else np.float64
+    d = (np.empty(n, dtype=dtype) if work is None
+         else work.array(f"matched_{np.dtype(dtype).name}", n, dtype))
     if tail:  # the last L - 1 outputs see the zeros beyond the span: a direct sum
         kernel = _analytic_kernel(sos_key, plan.pad)
         y_a = _analytic_part(buf, left + head, left + n, kernel)
@@ -136,12 +159,13 @@ def matched_detection(x: np.ndarray, sampling_rate: float, *, plan: DetectorPlan
             first = (left - phase + 1) // 2  # z[2 j + phase] is this z[j]
             start = 2 * first + phase - left
             np.abs(z[first:first + (head - start + 1) // 2], out=d[start:head:2])
-    d /= scale * float(np.sum(np.abs(h) ** 2))
-    return d
+    return d, scale * float(np.sum(np.abs(h) ** 2))
 
 
-#: Mark for the block engine: this detector takes the raw span, not the band-passed one.
+#: Marks for the block engine: this detector takes the raw span, not the band-passed one,
+#: and its unscaled magnitude is `matched_magnitude`.
 matched_detection.raw_span = True  # type: ignore[attr-defined]
+matched_detection.magnitude = matched_magnitude  # type: ignore[attr-defined]
 
 
 def _continued(x: np.ndarray, left: int, right: int, m: int, n_sections: int,
