@@ -75,6 +75,8 @@ def test_window_peaks_match_the_definition(seed):
     for sep in (1, 3, 20):
         got = _engine._window_peaks(d, lo, hi, sep)
         assert np.array_equal(got, _peaks_reference(d, lo, hi, sep))
+        # (in float32 too: `matched`'s magnitude; the reference on the same values)
+        assert np.array_equal(_engine._window_peaks(d.astype(np.float32), lo, hi, sep), got)
 
 
 def test_envelope_of_a_tone_and_edge_cases():

@@ -273,8 +273,11 @@ def _window_peaks(d: np.ndarray, lo: int, hi: int, sep: int) -> np.ndarray:
         near = (idx[j:] - idx[:-j]) <= sep
         if not near.any():
             break
-        keep[:-j] &= ~(near & (val[:-j] < val[j:]))
-        keep[j:] &= ~(near & (val[j:] <= val[:-j]))
+        # the earlier goes where it is below the later, the later where it is not above
+        # (val > 0: no NaN, so "not below" is "not above"); for booleans a & ~b is a > b
+        below = val[:-j] < val[j:]
+        np.greater(keep[:-j], near & below, out=keep[:-j])
+        np.greater(keep[j:], np.greater(near, below, out=below), out=keep[j:])
     # The window's maximum is a local maximum inside it or one of its two ends: a bump on
     # the decaying tail of a larger peak just beyond `sep` is not a slip of its own.
     keep &= ((val >= seg[np.maximum(idx - sep, 0)])

@@ -345,7 +345,8 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
         p_start, p_end = median(gaps[:WINDOW_GAPS]), median(gaps[-WINDOW_GAPS:])
         before = bursts[n - 1][-1][0] if n else span_s[0]
         after = bursts[n + 1][0][0] if n + 1 < len(bursts) else span_s[1]
-        found = [c for _, c in members if c >= 0]
+        found = slip_candidates(members)
+        found = found[found >= 0]
         head = _extend(ts[0], p_start, -1, max(before, ts[0] - rules.max_gap_s), times, edge,
                        scores, rules, _edge_floor(scores, found[:WINDOW_GAPS]))
         tail = _extend(ts[-1], p_end, +1, min(after, ts[-1] + rules.max_gap_s), times, edge,
