@@ -103,16 +103,23 @@ def _windows(values: np.ndarray, window: int, min_periods: int
     per_row = before[:, -1]
     first = (np.cumsum(per_row) - per_row)[:, None]  # the row's first value in the sequence
     ends = np.arange(n) + ((window - 1) // 2 + 1)  # one past each window's last sample
-    hi = before[:, np.minimum(ends, n)] + first  # the windows as ranges of the values
-    lo = before[:, np.maximum(ends - window, 0)] + first  # (NaN left out)
+    # the windows as ranges of the values (NaN left out); `take`, not ``before[:, i]``: a
+    # slice and an index array together cost ~7x, and leave a layout that adds slowly
+    hi = before.take(np.minimum(ends, n), axis=1)
+    hi += first
+    lo = before.take(np.maximum(ends - window, 0), axis=1)
+    lo += first
     count = hi - lo
     used = count >= min_periods  # (>= 1)
     lo, hi, count = lo[used], hi[used], count[used]
     present = vals[finite]
     if rows == 1:
         order = np.argsort(present, kind="stable")
-    else:
-        order = np.lexsort((present, np.repeat(np.arange(rows), per_row)))
+    else:  # each row's stable sort after the rows before (a lexsort by row, then value,
+        # at two thirds of its cost)
+        starts = first.ravel().tolist()
+        order = np.concatenate([np.argsort(present[a:a + size], kind="stable") + a
+                                for a, size in zip(starts, per_row.tolist(), strict=True)])
     ranks = np.empty(present.size, dtype=np.int64)
     ranks[order] = np.arange(present.size)
     matrix = _WaveletMatrix(ranks) if count.size else None
