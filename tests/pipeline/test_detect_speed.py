@@ -50,13 +50,18 @@ def _merge_plain(bursts, counted):
 @pytest.mark.parametrize("seed", range(300))
 def test_merge_equals_the_plain_form(seed):
     """Overlapping bursts, found slips shared, inferred ones within 1e-6 s of each other
-    (one key), equal start times."""
+    (one key), equal start times; bursts whose candidates increase with time as a train's
+    do (`periodic._distinct`: kept as they are), a slip twice in some."""
     r = random.Random(seed)
     bursts = []
     for _ in range(r.randint(1, 7)):
         t0 = r.choice([0.0, 1.0, r.uniform(0, 3)])
+        rising = r.random() < 0.5  # (candidate 100 t0 + i, or any)
         bursts.append([(round(t0 + 0.01 * i, 6) + r.choice([0.0, 1e-7, 3e-7])
                         if r.random() < 0.3 else t0 + 0.01 * i,
-                        r.choice([-1, r.randint(0, 60)])) for i in range(r.randint(1, 40))])
+                        r.choice([-1, int(100 * t0) + i if rising else r.randint(0, 60)]))
+                       for i in range(r.randint(1, 40))])
+        if r.random() < 0.2:
+            bursts[-1].append(bursts[-1][0])
     counted = [r.choice(["events", "period", "periodicity"]) for _ in bursts]
     assert periodic._merge(bursts, counted) == _merge_plain(bursts, counted)

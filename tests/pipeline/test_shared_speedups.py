@@ -182,50 +182,6 @@ def test_tidy_with_a_memo_equals_without(seed):
             assert again == want
 
 
-def _merge_before(bursts, counted):
-    """`periodic._merge` before it kept a burst of distinct slips as it is (one dict per
-    burst)."""
-    merged = []
-    starts = [min(members)[0] for members in bursts]
-    for n in sorted(range(len(bursts)), key=starts.__getitem__):
-        members, flag = bursts[n], counted[n]
-        keyed = {(m[1] if m[1] >= 0 else ("inf", round(m[0], 6))): m for m in members}
-        if merged and starts[n] <= max(merged[-1][0].values())[0]:
-            prev, prev_flag = merged[-1]
-            prev.update(keyed)
-            merged[-1] = (prev, max(prev_flag, flag, key=periodic._RANK.get))
-        else:
-            merged.append((keyed, flag))
-    return [sorted(k.values()) for k, _ in merged], [f for _, f in merged]
-
-
-@pytest.mark.parametrize("seed", range(8))
-def test_merge_equals_the_dict_per_burst(seed):
-    """Overlapping and apart, with repeated candidates (found slips of one candidate at two
-    times too), inferred slips within a microsecond of each other or at one time."""
-    rng = np.random.default_rng(seed)
-    kinds = ["events", "period", "periodicity"]
-    bursts, counted = [], []
-    for _ in range(int(rng.integers(0, 9))):
-        start = float(rng.uniform(0, 5))
-        n = int(rng.integers(1, 30))
-        t = start + np.sort(rng.uniform(0, 0.5, n))
-        c = rng.integers(0, 400, n)
-        if rng.random() < 0.6:  # a train's candidates increase with time
-            c = int(start * 100) + np.cumsum(rng.integers(1 if rng.random() < 0.7 else 0, 3, n))
-        c[rng.random(n) < 0.3] = -1
-        members = [(float(a), int(b)) for a, b in zip(t, c, strict=True)]
-        if n > 2 and rng.random() < 0.5:  # an inferred slip 0.4 us after another slip
-            members.append((members[1][0] + 4e-7, -1))
-        if n > 2 and rng.random() < 0.3:  # a slip twice
-            members.append(members[0])
-        rng.shuffle(members)
-        bursts.append([tuple(m) for m in members])
-        counted.append(kinds[int(rng.integers(0, 3))])
-    assert periodic._merge(bursts, counted) == _merge_before(bursts, counted)
-    assert any(periodic._distinct(sorted(m)) for m in bursts) or len(bursts) < 3
-
-
 @pytest.mark.parametrize("seed", range(6))
 def test_running_rows_equal_each_row_alone(seed):
     """Rows at once (one selection structure over all of them) give each row's own
