@@ -22,6 +22,9 @@ is kept when
   on the velocity; an impact's echoes fade);
 - random candidates would rarely fill its slots (`MIN_SURPRISE`): their rate is that of
   candidates as strong as its weakest slip over the second before it (the knee at rest);
+  and, slot by slot, would rarely put a candidate as strong as its slip there (the same
+  `MIN_SURPRISE`, `_joint_surprise`): a chirp of slips barely above the gate among
+  background candidates as strong is what random candidates make;
 - between its slips there are no more such candidates than that rate gives
   (`MAX_CROWDING`): the knee sticks silently between two slips, so a chirp taken from
   every second or third slip of a denser train is none;
@@ -71,7 +74,7 @@ QUIET_GUARD_S = 0.004
 MIN_QUIET_S = 0.25
 MISSED_LEAD_S = 0.05
 #: A chirp is kept when random candidates at that rate would fill its slots with at most
-#: this chance, -log10.
+#: this chance, -log10 (and fill them as strongly, slot by slot: `_joint_surprise`).
 MIN_SURPRISE = 4.0
 #: ... and would put as many candidates between its slips with at least this chance.
 MAX_CROWDING = 0.01
@@ -129,10 +132,12 @@ def _phase_fit(x: list[float], y: list[float]) -> tuple[float, float, float]:
 
 
 def _track(first: int, second: int, third: int, pt: np.ndarray, min_period_s: float,
-           slot_s: float, slot_fraction: float) -> tuple[list[int], list[float], float]:
-    """Found candidates (indices into `pt`), inferred slip times and the slots' summed
-    width (s) of a chirp started by three candidates; a slot is +- min(`slot_s`,
-    `slot_fraction` x period) around the predicted slip, as the period rules' slots."""
+           slot_s: float, slot_fraction: float
+           ) -> tuple[list[int], list[float], list[float], list[bool]]:
+    """Found candidates (indices into `pt`), inferred slip times and, per slot after the
+    first slip, its width (s) and whether it was found, of a chirp started by three
+    candidates; a slot is +- min(`slot_s`, `slot_fraction` x period) around the
+    predicted slip, as the period rules' slots."""
     found = [first, second, third]
     kept = 2
     t = [pt[first], pt[second], pt[third]]
@@ -187,13 +192,31 @@ def _track(first: int, second: int, third: int, pt: np.ndarray, min_period_s: fl
         while not kinds[-1]:
             kinds.pop()
             inferred.pop()
-    return found, inferred, float(np.sum(widths[:len(kinds)]))
+    return found, inferred, widths[:len(kinds)], kinds
 
 
 def _surprise(found: int, width_s: float, rate_hz: float) -> float:
     """-log10 of the chance that random candidates at `rate_hz` fill `found` - 1 of the
     chirp's slots after its first slip (Poisson, slots of `width_s` in all)."""
     return float(-poisson.logsf(found - 2, rate_hz * width_s) / np.log(10))
+
+
+def _joint_surprise(slip_scores: np.ndarray, widths_s: list[float], kinds: list[bool],
+                    background: np.ndarray, quiet_s: float) -> float:
+    """-log10 of the chance that random candidates fill the chirp's slots as strongly as
+    its slips do: per found slot after the first slip (`slip_scores[1:]`, in order of the
+    `kinds` that are True) the chance p that the background (`background`: its scores,
+    sorted, over `quiet_s` s) puts a candidate as strong as that slip in a slot of its
+    width, combined over all its slots, found or not, by Fisher's method (an empty slot
+    is a test that gave no evidence, p = 1). A chirp of slips barely above the gate,
+    where the background's candidates are that strong too, is what random candidates
+    make; `_surprise` counts only the weakest slip's strength, for all slots alike."""
+    n = background.size - np.searchsorted(background, slip_scores[1:])
+    rate = (n + 1) / quiet_s  # (as `_surprise`'s rate: never zero)
+    found_w = np.array([w for w, k in zip(widths_s, kinds, strict=True) if k])
+    half_x = -float(np.sum(np.log(-np.expm1(-rate * found_w))))  # chi^2 / 2
+    # chi^2 with 2 dof per slot: its survival is the Poisson chance of < len(kinds) at half_x
+    return float(-poisson.logcdf(len(kinds) - 1, half_x) / np.log(10))
 
 
 def _crowded(found: list[int], weakest: float, pt: np.ndarray, ps: np.ndarray,
@@ -240,8 +263,8 @@ def chirp_trains(times: np.ndarray, scores: np.ndarray, *, gate: float, min_peri
                 seed = (ps[i], ps[j], ps[k])  # a chirp keeps them: their spread is its least
                 if max(seed) > MAX_SCORE_SPREAD * min(seed):
                     continue  # (as below, without tracking it: the scores are > 0)
-                found, inferred, width = _track(i, j, k, pt, min_period_s, slot_s,
-                                                slot_fraction)
+                found, inferred, widths, kinds = _track(i, j, k, pt, min_period_s, slot_s,
+                                                        slot_fraction)
                 if len(found) < MIN_FOUND:
                     continue
                 ft = pt[found]
@@ -258,11 +281,12 @@ def chirp_trains(times: np.ndarray, scores: np.ndarray, *, gate: float, min_peri
                 rate = (n_bg + 1) / quiet_s
                 if _crowded(found, weakest, pt, ps, rate):
                     continue  # every few slips of a denser train (an alias), no chirp
-                sur = _surprise(len(found), width, rate)
+                sur = _surprise(len(found), float(np.sum(widths)), rate)
                 if best is None or sur > best[0]:
-                    best = (sur, found, inferred)
-        if best is not None and best[0] >= MIN_SURPRISE:
-            found_all.append(best)
+                    best = (sur, found, inferred, level, widths, kinds)
+        if best is not None and best[0] >= MIN_SURPRISE and _joint_surprise(
+                *best[3:], before, quiet_s) >= MIN_SURPRISE:
+            found_all.append(best[:3])
     # the most surprising first (`chirp_slips_outside` adds each one's slips not yet had)
     out: list[list[tuple[float, int]]] = []
     for _, found, inferred in sorted(found_all, key=lambda b: -b[0]):
