@@ -35,6 +35,7 @@ It then adds the slips that no burst has: before, between and after the bursts i
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 
 import numpy as np
@@ -215,8 +216,13 @@ def _joint_surprise(slip_scores: np.ndarray, widths_s: list[float], kinds: list[
     rate = (n + 1) / quiet_s  # (as `_surprise`'s rate: never zero)
     found_w = np.array([w for w, k in zip(widths_s, kinds, strict=True) if k])
     half_x = -float(np.sum(np.log(-np.expm1(-rate * found_w))))  # chi^2 / 2
-    # chi^2 with 2 dof per slot: its survival is the Poisson chance of < len(kinds) at half_x
-    return float(-poisson.logcdf(len(kinds) - 1, half_x) / np.log(10))
+    # chi^2 with 2 dof per slot: its survival is the Poisson chance of < len(kinds) at
+    # half_x, exp(-half_x) sum_i<k half_x^i / i! (as `poisson.logcdf`, at a tenth of its cost)
+    term = total = 1.0
+    for i in range(1, len(kinds)):
+        term *= half_x / i
+        total += term
+    return (half_x - math.log(total)) / math.log(10)
 
 
 def _crowded(found: list[int], weakest: float, pt: np.ndarray, ps: np.ndarray,
