@@ -496,3 +496,39 @@ def test_background_off_the_grid_at_a_trains_end_is_no_slip_of_it(name, velocity
     outside = ev.in_burst & (((t < inj.start_s - 0.01) & (t > inj.start_s - 0.2))
                              | ((t > inj.end_s + 0.01) & (t < inj.end_s + 0.2)))
     assert not outside.any(), t[outside]
+
+
+def test_a_sparse_piece_off_a_trains_grid_beside_it_is_no_burst():
+    from vag.pipeline.detectors.periodic import _sparse_beside
+
+    rules = _rules()
+    period = 0.00692  # 5 mm/s
+    train = [(1.0 + period * k, 100 + k) for k in range(30)]
+    # the recording's peaks before the train, 1.8-2.6 periods apart, 11.6 periods before
+    # its first slip, nothing gated in the slots between them
+    head = [(1.0 - 0.0805 - d, n) for n, d in enumerate((0.0455, 0.033, 0.015, 0.0))]
+    bursts, kinds = [head, train], ["periodicity", "periodicity"]
+    assert _sparse_beside(bursts, kinds, np.array([]), rules) == [True, False]
+    # on the train's grid (12 periods before it) it may be a faint stretch of the train
+    on = [(t - 0.4 * period, c) for t, c in head]
+    assert _sparse_beside([on, train], kinds, np.array([]), rules) == [False, False]
+    # ... and so it is where its missed slots show weaker peaks
+    t = np.array([m[0] for m in head])
+    slots = np.sort(np.concatenate([a + (b - a) * np.arange(1, round((b - a) / period))
+                                    / round((b - a) / period) for a, b in zip(t, t[1:])]))
+    assert _sparse_beside(bursts, kinds, slots, rules) == [False, False]
+    # a regular run of events is judged by its own rules
+    assert _sparse_beside(bursts, ["events", "period"], np.array([]), rules) == [False, False]
+
+
+# Runs of benchmarks/eval_real_background.py (`--seed 2`, 5 mm/s, 3 dB) in which the
+# periodicity took the recording's peaks before the train (gaps of 1.8-3 train periods,
+# 80 and 129 ms before its first slip) from a frame the train's start reaches into, and
+# the piece cut off at the empty gap stayed a burst (3 and 2 false events before
+# `periodic._sparse_beside`, none now).
+SPARSE_PIECES = [("novag17", 5.0, 1.3131756572635203), ("abvag17", 5.0, 0.316552796308887)]
+
+
+@pytest.mark.parametrize(("name", "velocity_mm_s", "start_s"), SPARSE_PIECES)
+def test_a_sparse_piece_of_background_before_a_train_is_no_burst(name, velocity_mm_s, start_s):
+    _assert_no_false_event(*_injected_run(name, velocity_mm_s, start_s, 3.0), recall=0.94)

@@ -892,6 +892,11 @@ def _join(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.n
     if not bursts:
         return bursts, counted
     weak_s = times[weak]
+    sparse = _sparse_beside(bursts, counted, weak_s, rules)
+    bursts = [b for b, x in zip(bursts, sparse, strict=True) if not x]
+    counted = [k for k, x in zip(counted, sparse, strict=True) if not x]
+    if not bursts:
+        return bursts, counted
     out, kinds = [sorted(bursts[0])], [counted[0]]
     for members, kind in zip(bursts[1:], counted[1:], strict=True):
         members = sorted(members)
@@ -937,6 +942,66 @@ def _off_phase(fragment: list[tuple[float, int]], end: float, period: float, hal
         return False
     own = np.diff([m[0] for m in fragment]) / period
     return bool(np.all(np.abs(own - np.rint(own)) <= OFF_GRID) and np.all(np.rint(own) >= 1))
+
+
+def _sparse_beside(bursts: list[list[tuple[float, int]]], counted: list[str],
+                   weak_s: np.ndarray, rules: PeriodRules) -> list[bool]:
+    """Per burst (in time order), whether it is a sparse short piece beside a train: at most
+    `WINDOW_GAPS` slips, all found, not a regular run of events, within ``max_event_gap_ms``
+    of a longer train (more than 2 `WINDOW_GAPS` + 1 slips), whose gaps, numbered on the
+    period fitted over that train's found slips next to it (`_fitted_grid`), hold at least
+    one missed slot per gap on average (`SPARSE_GAP`: at most one slip in two seen), and
+    whose missed slots hold gated candidates (times `weak_s`, sorted) less often than a
+    burst's missed slots must (``min_found_fraction``); a slot masked by a gated candidate
+    within ``min_separation_ms`` but outside the slot (no weaker peak can show there) is
+    not counted.
+
+    A burst counted by its period holds a slip, found or inferred, in every slot of its
+    grid: that is what its count means. A piece that the periodicity took from a frame the
+    train's start reaches into, cut off at the empty gap before the train
+    (`_split_off_period`), keeps whatever gaps the recording's peaks there have; judged on
+    its own (`harmonic_period` takes the largest period that explains its gaps) it looks
+    regular, but on the train's period, the only one it was found for, most of its slots
+    are missed and show nothing (novag17 at 5 mm/s, 3 dB, ``--seed 2`` of the
+    real-background benchmark: 12.5, 18 and 15 ms, 1.8-2.6 train periods, 80 ms before its
+    first slip; abvag17 there: 19.5, 15, 14.5 and 20.5 ms, 129 ms before). A faint stretch
+    of the train itself has gated candidates in its missed slots (its slips just below
+    the threshold), and a piece of it with whole gaps is filled, not sparse."""
+    out = [False] * len(bursts)
+    big = [len(b) > 2 * WINDOW_GAPS + 1 for b in bursts]
+    for n, (members, kind) in enumerate(zip(bursts, counted, strict=True)):
+        c = slip_candidates(members)
+        if kind == "events" or len(members) > WINDOW_GAPS or len(members) < 2 or np.any(c < 0):
+            continue
+        t = slip_times(members)
+        for m, after in ((n - 1, True), (n + 1, False)):
+            if not (0 <= m < len(bursts) and big[m]):
+                continue
+            train = slip_times(bursts[m])[slip_candidates(bursts[m]) >= 0]
+            train = train[-WINDOW_GAPS - 1:] if after else train[:WINDOW_GAPS + 1]
+            if (t[0] - train[-1] if after else train[0] - t[-1]) > rules.max_gap_s:
+                continue
+            p, first, last, _ = _fitted_grid(train, weak_s, rules)
+            if not np.isfinite(p):
+                continue
+            # the piece's phase on the train's grid (circular mean over its slips)
+            phase = np.angle(np.mean(np.exp(2j * np.pi * (t - (last if after else first)) / p)))
+            if abs(phase) / (2 * np.pi) <= OFF_GRID:
+                continue
+            gaps = np.diff(t)
+            k = np.maximum(np.rint(gaps / p), 1).astype(int)
+            if np.mean(k) < SPARSE_GAP:
+                continue
+            slots = np.concatenate([t[i] + gaps[i] * np.arange(1, k[i]) / k[i]
+                                    for i in range(gaps.size)])
+            w = min(rules.slot_tolerance_s, rules.period_tolerance * p)
+            held = _held(weak_s, slots, w) if weak_s.size else np.zeros(slots.size, bool)
+            seen = held | ~(_held(weak_s, slots, rules.min_period_s) if weak_s.size
+                            else np.zeros(slots.size, bool))
+            if np.sum(held) < rules.min_found_fraction * np.sum(seen):
+                out[n] = True
+                break
+    return out
 
 
 def _bursts_of_run(idx: np.ndarray, times: np.ndarray, weak: np.ndarray, scores: np.ndarray,
