@@ -8,6 +8,7 @@ burst 60-70 % detected); the last one is a small version of
 
 from __future__ import annotations
 
+import itertools
 import zipfile
 from pathlib import Path
 
@@ -515,7 +516,7 @@ def test_a_sparse_piece_off_a_trains_grid_beside_it_is_no_burst():
     # ... and so it is where its missed slots show weaker peaks
     t = np.array([m[0] for m in head])
     slots = np.sort(np.concatenate([a + (b - a) * np.arange(1, round((b - a) / period))
-                                    / round((b - a) / period) for a, b in zip(t, t[1:])]))
+                                    / round((b - a) / period) for a, b in itertools.pairwise(t)]))
     assert _sparse_beside(bursts, kinds, slots, rules) == [False, False]
     # a regular run of events is judged by its own rules
     assert _sparse_beside(bursts, ["events", "period"], np.array([]), rules) == [False, False]
