@@ -4,10 +4,12 @@ for bit: each against the plain form it replaced, written out here."""
 from __future__ import annotations
 
 import random
+import warnings
 
 import numpy as np
 import pytest
 
+from vag.pipeline.detect import _period_rules, _resolve
 from vag.pipeline.detectors import periodic
 from vag.pipeline.detectors._engine import _peak_abs
 
@@ -65,3 +67,125 @@ def test_merge_equals_the_plain_form(seed):
             bursts[-1].append(bursts[-1][0])
     counted = [r.choice(["events", "period", "periodicity"]) for _ in bursts]
     assert periodic._merge(bursts, counted) == _merge_plain(bursts, counted)
+
+
+def _harmonic_period_before(gaps, *, tolerance, max_multiple, min_fraction, min_period_s):
+    """`periodic.harmonic_period` as it was (np.unique, the mean and np.median)."""
+    gaps = np.asarray(gaps, dtype=float)
+    if gaps.size == 0:
+        return float("nan")
+    cand = (gaps[:, None] / np.arange(1, max_multiple + 1)[None, :]).ravel()
+    cand = np.unique(cand[cand >= min_period_s])
+    if cand.size == 0:
+        return float("nan")
+    ratio = gaps[None, :] / cand[:, None]
+    k = np.rint(ratio)
+    ok = (k >= 1) & (k <= max_multiple) & (np.abs(ratio - k) <= tolerance)
+    frac = ok.mean(axis=1)
+    best = float(frac.max())
+    if best < min_fraction:
+        return float("nan")
+    good = np.flatnonzero(frac >= best - periodic.OCTAVE_SLACK)
+    j = good[-1]
+    return float(np.median(gaps[ok[j]] / k[j, ok[j]]))
+
+
+def _fitted_grid_before(t, weak_s, rules, *, period=None):
+    """`periodic._fitted_grid` as it was (every numbering in numpy arrays)."""
+    ts = np.asarray(t, dtype=float)
+    gaps = np.diff(ts)
+    p = period if period is not None else _harmonic_period_before(
+        gaps, tolerance=rules.period_tolerance, max_multiple=rules.max_missed + 1,
+        min_fraction=rules.min_periodic_fraction, min_period_s=rules.min_period_s)
+    fit = (p, ts[0], ts[-1], np.nan) if ts.size else (p, np.nan, np.nan, np.nan)
+    for _ in range(2):
+        if not np.isfinite(p):
+            return np.nan, np.nan, np.nan, np.nan
+        q = p
+        for _ in range(2):
+            r = gaps / q
+            n = periodic._slot_numbers(r)
+            seg = np.concatenate(([0], np.cumsum((np.rint(r) < 1)
+                                                 | (np.abs(r - np.rint(r)) > periodic.OFF_GRID))))
+            if seg[-1] == 0 or n[-1] < 2:
+                break
+            phase, end, q, half = periodic._piecewise_grid(ts, n, seg)
+            if not np.isfinite(q):
+                return fit
+        if n[-1] < 2:
+            return fit
+        if seg[-1] == 0:
+            dn = n - n.mean()
+            slope = float(dn @ (ts - ts.mean()) / (dn @ dn))
+            phase = float(ts.mean() - slope * n.mean())
+            end = phase + slope * n[-1]
+            half = phase + (np.arange(n[-1]) + 0.5) * slope
+        else:
+            slope = q
+        w = min(rules.slot_tolerance_s, rules.period_tolerance * slope / 2)
+        share = (float(np.mean(periodic._held(weak_s, half, w)))
+                 if weak_s.size and half.size else 0.0)
+        fit = (float(slope), float(phase), float(end), share)
+        if share < rules.min_found_fraction or slope / 2 < rules.min_period_s:
+            return fit
+        p = slope / 2
+    return float(p), fit[1], fit[2], np.nan
+
+
+def _train_ends(rng):
+    """Found slips of a train's end as `_join` and `_off_grid_ends` fit them: 0-20 slips,
+    jittered, slots missed (gaps of 1-8 periods), a gap off the grid (two stretches), a
+    twin slip, times on a 2 kHz or 20 kHz grid (ties) or not, anywhere in an hour; and the
+    gated candidates around them (a train's other slips half-way or not: the octave)."""
+    n = int(rng.choice([0, 1, 2, 3, 4, 5, 9, 9, 9, 12, 20]))
+    period = rng.uniform(0.003, 0.05)
+    slots = np.cumsum(rng.choice([1, 1, 1, 2, 3, 8], n, p=[.5, .1, .1, .1, .1, .1]))
+    t = rng.uniform(0, 3600) + slots * period + rng.normal(0, rng.choice([0, 0.02, 0.1]) * period,
+                                                           n)
+    if n > 3 and rng.random() < 0.3:
+        t[n // 2:] += rng.uniform(0.2, 0.8) * period  # a gap off the grid
+    if n > 3 and rng.random() < 0.1:
+        t[2] = t[1]  # a twin
+    grid = rng.choice([0, 2000, 20_000])
+    t = np.sort(np.round(t * grid) / grid if grid else t)
+    half = t[:-1] + np.diff(t) / 2 if rng.random() < 0.5 else np.empty(0)
+    weak = np.sort(np.concatenate((t, half, rng.uniform(t.min(initial=0) - 1,
+                                                        t.max(initial=0) + 1, 30))))
+    return t, weak[rng.random(weak.size) < rng.choice([0.3, 1.0])]
+
+
+@pytest.mark.parametrize("seed", range(16))
+def test_harmonic_period_and_fitted_grid_equal_what_they_replace(seed):
+    """`harmonic_period` (repeated candidates kept, the median of floats) and
+    `_fitted_grid` (a train's gaps numbered in Python where every one is whole), bit for
+    bit against the code they replace, on train ends, plain gaps with NaN and zeros, and
+    periods given (NaN, zero, the train's, its half)."""
+    rng = np.random.default_rng(seed)
+    rules = _period_rules(_resolve(["envelope", "matched"][seed % 2], {}))
+    kw = {"tolerance": rules.period_tolerance, "max_multiple": rules.max_missed + 1,
+          "min_fraction": rules.min_periodic_fraction, "min_period_s": rules.min_period_s}
+    as_bytes = lambda v: np.float64(v).tobytes()  # noqa: E731
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # (NaN gaps, a zero period: as before)
+        for _ in range(150):
+            t, weak_s = _train_ends(rng)
+            gaps = np.diff(t)
+            for g in (gaps, np.where(rng.random(gaps.size) < 0.1, np.nan, gaps),
+                      np.round(rng.uniform(0, 0.03, int(rng.integers(1, 18))), 4)):
+                for params in (kw, {**kw, "tolerance": 0.05, "max_multiple": 3},
+                               {**kw, "min_fraction": 0.0}):
+                    assert (as_bytes(periodic.harmonic_period(g, **params))
+                            == as_bytes(_harmonic_period_before(g, **params)))
+            p = _harmonic_period_before(gaps, **kw)
+            for period in (None, None, np.nan, 0.0, p, p / 2, np.float64(p)):
+                for times in (t, t.tolist()):
+                    try:
+                        want = _fitted_grid_before(times, weak_s, rules, period=period)
+                    except ValueError:  # (a zero period: slots without end, as before)
+                        with pytest.raises(ValueError):
+                            periodic._fitted_grid(times, weak_s, rules, period=period)
+                        continue
+                    got = periodic._fitted_grid(times, weak_s, rules, period=period)
+                    assert [type(x) for x in got] == [type(x) for x in want]
+                    assert [as_bytes(x) for x in got] == [as_bytes(x) for x in want]
+

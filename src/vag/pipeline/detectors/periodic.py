@@ -139,25 +139,33 @@ def harmonic_period(gaps: np.ndarray, *, tolerance: float, max_multiple: int,
     A gap g is k x P when k = round(g / P) is 1..`max_multiple` and |g / P - k| <=
     `tolerance`. The returned P is refined as the median of g / k over the explained gaps.
     """
+    # (called on a train's 8 end gaps dozens of times per stream: the cost is the number of
+    # numpy calls. A candidate repeated gives a row equal to its twin's, so the largest
+    # good one is the same without `np.unique`; the median of the few g / k in floats as
+    # `bursts.median`, which is np.median's to the bit)
     gaps = np.asarray(gaps, dtype=float)
     if gaps.size == 0:
         return float("nan")
-    cand = (gaps[:, None] / np.arange(1, max_multiple + 1)[None, :]).ravel()
-    cand = np.unique(cand[cand >= min_period_s])
+    cand = np.divide.outer(gaps, np.arange(1, max_multiple + 1)).ravel()
+    cand = np.sort(cand[cand >= min_period_s])
     if cand.size == 0:
         return float("nan")
-    ratio = gaps[None, :] / cand[:, None]
+    ratio = gaps / cand[:, None]
     k = np.rint(ratio)
     ok = (k >= 1) & (k <= max_multiple) & (np.abs(ratio - k) <= tolerance)
-    frac = ok.mean(axis=1)
+    frac = np.add.reduce(ok, axis=1) / gaps.size
     best = float(frac.max())
     if best < min_fraction:
         return float("nan")
     # the largest period that explains nearly as many gaps as the best one: P / 2 explains
     # every gap P does (so it is not taken), 2 P only the even multiples (so it is not taken)
-    good = np.flatnonzero(frac >= best - OCTAVE_SLACK)
-    j = good[-1]  # cand is sorted
-    return float(np.median(gaps[ok[j]] / k[j, ok[j]]))
+    j = int(np.flatnonzero(frac >= best - OCTAVE_SLACK)[-1])  # cand is sorted
+    v = sorted(g / q for g, q, o in zip(gaps.tolist(), k[j].tolist(), ok[j].tolist(),
+                                        strict=True) if o)
+    if not v:  # (only with min_fraction <= 0)
+        return float("nan")
+    h = len(v) // 2
+    return 0.0 + v[h] if len(v) % 2 else (0.0 + v[h - 1] + v[h]) / 2
 
 
 def local_periods(gaps: np.ndarray, rules: PeriodRules) -> np.ndarray:
@@ -776,39 +784,73 @@ def _fitted_grid(t: np.ndarray, weak_s: np.ndarray, rules: PeriodRules, *,
         gaps, tolerance=rules.period_tolerance, max_multiple=rules.max_missed + 1,
         min_fraction=rules.min_periodic_fraction, min_period_s=rules.min_period_s)
     fit = (p, ts[0], ts[-1], np.nan) if ts.size else (p, np.nan, np.nan, np.nan)
+    listed = gaps.tolist()
     for _ in range(2):  # the period, then at most one octave below
         if not np.isfinite(p):
             return np.nan, np.nan, np.nan, np.nan
-        q = p
-        for _ in range(2):  # numbered on p, then on the period of the stretches if split
-            r = gaps / q
-            n = _slot_numbers(r)
-            # a gap that is no whole number of periods (by more than `OFF_GRID`) leaves the
-            # phase across it open: the stretches on either side share the period only
-            seg = np.concatenate(([0], np.cumsum((np.rint(r) < 1)
-                                                 | (np.abs(r - np.rint(r)) > OFF_GRID))))
-            if seg[-1] == 0 or n[-1] < 2:
-                break
-            phase, end, q, half = _piecewise_grid(ts, n, seg)
-            if not np.isfinite(q):
+        whole = _whole_slots(listed, p)
+        if whole is not None:  # the usual case: one stretch, every gap whole (in floats)
+            if whole[-1] < 2:
                 return fit
-        if n[-1] < 2:
-            return fit
-        if seg[-1] == 0:
-            dn = n - n.mean()  # the least-squares line of time over n
-            slope = float(dn @ (ts - ts.mean()) / (dn @ dn))
-            phase = float(ts.mean() - slope * n.mean())
-            end = phase + slope * n[-1]
-            half = phase + (np.arange(n[-1]) + 0.5) * slope  # the slots half-way
+            n_mean = sum(whole) / len(whole)  # (integers: numpy's mean to the bit)
+            dn = np.array(whole, dtype=float) - n_mean  # the least-squares line of time over n
+            t_mean = np.add.reduce(ts) / ts.size
+            slope = float(dn @ (ts - t_mean) / (dn @ dn))
+            phase = float(t_mean - slope * n_mean)
+            end = phase + slope * whole[-1]
+            half = phase + (np.arange(whole[-1]) + 0.5) * slope  # the slots half-way
         else:
-            slope = q
+            q = p
+            for _ in range(2):  # numbered on p, then on the period of the stretches if split
+                r = gaps / q
+                n = _slot_numbers(r)
+                # a gap that is no whole number of periods (by more than `OFF_GRID`) leaves
+                # the phase across it open: the stretches on either side share the period
+                seg = np.concatenate(([0], np.cumsum((np.rint(r) < 1)
+                                                     | (np.abs(r - np.rint(r)) > OFF_GRID))))
+                if seg[-1] == 0 or n[-1] < 2:
+                    break
+                phase, end, q, half = _piecewise_grid(ts, n, seg)
+                if not np.isfinite(q):
+                    return fit
+            if n[-1] < 2:
+                return fit
+            if seg[-1] == 0:
+                dn = n - n.mean()
+                slope = float(dn @ (ts - ts.mean()) / (dn @ dn))
+                phase = float(ts.mean() - slope * n.mean())
+                end = phase + slope * n[-1]
+                half = phase + (np.arange(n[-1]) + 0.5) * slope
+            else:
+                slope = q
         w = min(rules.slot_tolerance_s, rules.period_tolerance * slope / 2)
-        share = float(np.mean(_held(weak_s, half, w))) if weak_s.size and half.size else 0.0
+        share = (float(np.count_nonzero(_held(weak_s, half, w)) / half.size)
+                 if weak_s.size and half.size else 0.0)
         fit = (float(slope), float(phase), float(end), share)
         if share < rules.min_found_fraction or slope / 2 < rules.min_period_s:
             return fit
         p = slope / 2
     return float(p), fit[1], fit[2], np.nan
+
+
+def _whole_slots(gaps: list[float], period: float) -> list[int] | None:
+    """`_slot_numbers` of `gaps` (s) in `period`s, as ints, where every gap is a whole number
+    of them (rounded at least 1, within `OFF_GRID`: no stretch of `_fitted_grid` ends
+    there); else None (also where a ratio is not finite). In floats, as numpy rounds (half
+    to even) and subtracts."""
+    out = [0]
+    n = 0
+    try:
+        for g in gaps:
+            r = g / period
+            k = round(r)
+            if k < 1 or abs(r - k) > OFF_GRID:
+                return None
+            n += k
+            out.append(n)
+    except (ArithmeticError, ValueError):  # a zero period, a NaN or infinite ratio
+        return None
+    return out
 
 
 def _slot_numbers(ratios: np.ndarray) -> np.ndarray:
