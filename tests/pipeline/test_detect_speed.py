@@ -189,3 +189,75 @@ def test_harmonic_period_and_fitted_grid_equal_what_they_replace(seed):
                     assert [type(x) for x in got] == [type(x) for x in want]
                     assert [as_bytes(x) for x in got] == [as_bytes(x) for x in want]
 
+
+def _on_grid_before(members, rules):
+    """`periodic._on_grid` as it was (list comprehensions, no memo)."""
+    members = sorted(members)
+    for _ in range(3):
+        if len(members) < 3:
+            return members, None
+        t = np.array([m[0] for m in members])
+        gaps = np.diff(t)
+        period = periodic.local_periods(gaps, rules)
+        p = np.sqrt(period[:-1] * period[1:])
+        with np.errstate(invalid="ignore"):
+            a, b = gaps[:-1] / p, gaps[1:] / p
+        off = lambda r: np.abs(r - np.rint(r)) > periodic.OFF_GRID  # noqa: E731
+        whole = np.abs(a + b - 1) <= rules.period_tolerance
+        found = np.array([m[1] >= 0 for m in members[1:-1]])
+        drop = np.flatnonzero(found & off(a) & off(b) & whole & np.isfinite(p)) + 1
+        if drop.size == 0:
+            return members, period
+        drop = drop[np.concatenate(([True], np.diff(drop) > 1))]
+        gone = set(drop.tolist())
+        members = [m for n, m in enumerate(members) if n not in gone]
+    return members, None
+
+
+def _clicked_train(rng):
+    """A train's slips (found, some inferred) with clicks inside (one or two between two
+    slips: `_on_grid` drops them, a neighbour back on the grid after), jitter, slips
+    missed, a step of period, unsorted; 0-300 slips at distinct times."""
+    n = int(rng.choice([0, 1, 2, 3, 5, 20, 60, 300]))
+    period = rng.uniform(0.004, 0.03)
+    t = np.cumsum(period * np.where(rng.random(n) < 0.1, 2, 1)
+                  * (1 + rng.normal(0, 0.03, n)) * np.where(np.arange(n) > n // 2,
+                                                             rng.choice([1, 0.6]), 1))
+    clicks = t[rng.integers(0, max(n, 1), int(rng.integers(0, 6)))] + rng.uniform(
+        0.3, 0.7) * period if n else np.empty(0)
+    times = np.unique(np.round(np.concatenate((t, clicks, clicks[:1] + 0.1 * period)), 5))
+    cands = rng.permutation(times.size)
+    cands[rng.random(times.size) < 0.1] = -1
+    members = list(zip(times.tolist(), cands.tolist(), strict=True))
+    rng.shuffle(members)
+    return members
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_on_grid_and_bursts_of_run_with_the_periods_memo_equal_what_they_replace(seed):
+    """`_on_grid` (slip arrays, local periods through `_local_periods`) equals its old form
+    with and without a memo, also when the memo holds the periods of `_bursts_of_run`'s
+    gaps; `_bursts_of_run` with a memo equals it without; a memo's periods are read-only."""
+    rng = np.random.default_rng(seed)
+    rules = _period_rules(_resolve(["envelope", "matched"][seed % 2], {}))
+    memo: dict = {}
+    for _ in range(20):
+        members = _clicked_train(rng)
+        want = _on_grid_before(members, rules)
+        for m in (None, memo, memo):  # (the second time from the memo)
+            got = periodic._on_grid(members, rules, memo=m)
+            assert got[0] == want[0]
+            assert (got[1] is None) == (want[1] is None)
+            if want[1] is not None:
+                assert got[1].tobytes() == want[1].tobytes()
+                if m is not None:
+                    assert not got[1].flags.writeable
+        times = np.sort(np.array([t for t, _ in members]))
+        if times.size < 2:
+            continue
+        scores = rng.uniform(rules.gate, 12, times.size)
+        weak = np.flatnonzero(scores > rules.gate)
+        idx = np.arange(times.size)
+        plain = periodic._bursts_of_run(idx, times, weak, scores, rules)
+        assert periodic._bursts_of_run(idx, times, weak, scores, rules, memo=memo) == plain
+        assert periodic._bursts_of_run(idx, times, weak, scores, rules, memo=memo) == plain

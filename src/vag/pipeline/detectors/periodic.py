@@ -201,6 +201,22 @@ def local_periods(gaps: np.ndarray, rules: PeriodRules) -> np.ndarray:
     return out
 
 
+def _local_periods(gaps: np.ndarray, rules: PeriodRules, memo: dict | None) -> np.ndarray:
+    """`local_periods` of `gaps` (float64), kept in `memo` (`track_bursts`' one) by their
+    bytes and looked up there (read-only): a regular run's gaps are its burst's in
+    `_on_grid` when `_covered` and `_tidy` clean it up (12 of the 22 calls on the bench
+    signal)."""
+    if memo is None:
+        return local_periods(gaps, rules)
+    gaps = np.asarray(gaps, dtype=float)
+    key = ("periods", gaps.tobytes())
+    out = memo.get(key)
+    if out is None:
+        out = memo[key] = local_periods(gaps, rules)
+        out.flags.writeable = False
+    return out
+
+
 def _harmonic_periods(windows: np.ndarray, size: np.ndarray, *, tolerance: float,
                       max_multiple: int, min_fraction: float, min_period_s: float,
                       rows_at_once: int = 256) -> np.ndarray:
@@ -316,6 +332,11 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
     bursts: list[list[tuple[float, int]]] = []
     periodic_flags: list[bool] = []
     counted: list[str] = []
+    # `_tidy`'s pieces and the local periods of the gaps `_bursts_of_run` and `_on_grid` take
+    # them of (`_local_periods`): a burst that no edge extends is tidied once, a regular run
+    # of events that the clean-up, merging and joining left as it was is not tidied again,
+    # and a run's gaps are its burst's until an edge or a fill changes them
+    memo: dict = {}
     st = times[strong]
     if st.size:
         run = np.concatenate(([0], np.cumsum(np.diff(st) > rules.max_gap_s)))
@@ -323,14 +344,12 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
         for a, b in itertools.pairwise(bounds):
             if b - a < rules.min_events:
                 continue
-            for members, periodic in _bursts_of_run(strong[a:b], times, weak, scores, rules):
+            for members, periodic in _bursts_of_run(strong[a:b], times, weak, scores, rules,
+                                                    memo=memo):
                 bursts.append(members)
                 periodic_flags.append(periodic)
                 counted.append("period" if periodic else "events")
     # where single slips are invisible: periodic stretches of the gated candidates
-    # `_tidy`'s: a burst that no edge extends is tidied once, and a regular run of events
-    # that the clean-up, merging and joining left as it was is not tidied again
-    memo: dict = {}
     covered = _covered(bursts, counted, times, weak, scores, rules, memo=memo)
     for members in _periodicity_bursts(times, np.flatnonzero(scores > rules.periodicity_gate),
                                        weak, scores, rules, covered):
@@ -436,7 +455,8 @@ def _tidy(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.n
                if memo is not None else None)
         kept = memo.get(key) if memo is not None else None
         if kept is None:
-            kept = _tidy_one(members, times, weak, weak_s, scores, rules, split=cut)
+            kept = _tidy_one(members, times, weak, weak_s, scores, rules, split=cut,
+                             memo=memo)
             if memo is not None:
                 memo[key] = kept
         out += [list(q) for q in kept]
@@ -446,9 +466,10 @@ def _tidy(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.n
 
 def _tidy_one(members: list[tuple[float, int]], times: np.ndarray, weak: np.ndarray,
               weak_s: np.ndarray, scores: np.ndarray, rules: PeriodRules, *, split: bool,
-              ) -> list[list[tuple[float, int]]]:
-    """The pieces `_tidy` keeps of one burst (`split`: cut where it loses its period)."""
-    members, period = _on_grid(members, rules)
+              memo: dict | None = None) -> list[list[tuple[float, int]]]:
+    """The pieces `_tidy` keeps of one burst (`split`: cut where it loses its period;
+    `memo`: `_tidy`'s)."""
+    members, period = _on_grid(members, rules, memo=memo)
     members = _off_grid_runs(members, times, weak, scores, rules, period=period)
     pieces = _split_off_period(members, rules) if split else [members]
     pieces = [_off_grid_ends(q, weak_s, rules) for piece in pieces
@@ -561,19 +582,19 @@ def _edge_floor(scores: np.ndarray, found: list[int] | np.ndarray) -> float:
     return EDGE_SCORE_FRACTION * median(scores[found]) if len(found) else -np.inf
 
 
-def _on_grid(members: list[tuple[float, int]], rules: PeriodRules,
-             ) -> tuple[list[tuple[float, int]], np.ndarray | None]:
+def _on_grid(members: list[tuple[float, int]], rules: PeriodRules, *,
+             memo: dict | None = None) -> tuple[list[tuple[float, int]], np.ndarray | None]:
     """`members` (sorted) without the found slips off the train's grid (`OFF_GRID`): an
     inner slip whose gaps to its neighbours are both no whole number of local periods
     while together they are one period (a click or a background peak inside the train);
-    and the local periods of their gaps (`local_periods`; None where not computed)."""
+    and the local periods of their gaps (`local_periods`; None where not computed). `memo`:
+    `_local_periods`'."""
     members = sorted(members)
     for _ in range(3):  # a removal can put a neighbour back on the grid; rarely more
         if len(members) < 3:
             return members, None
-        t = np.array([m[0] for m in members])
-        gaps = np.diff(t)
-        period = local_periods(gaps, rules)
+        gaps = np.diff(slip_times(members))
+        period = _local_periods(gaps, rules, memo)
         p = np.sqrt(period[:-1] * period[1:])  # at each inner member
         with np.errstate(invalid="ignore"):
             a, b = gaps[:-1] / p, gaps[1:] / p
@@ -581,7 +602,7 @@ def _on_grid(members: list[tuple[float, int]], rules: PeriodRules,
         # in one period's gap (a motion's speed ramps stretch the gaps of its first and last
         # slips to 1.5-2.5 local periods: no slip there is taken for a click)
         whole = np.abs(a + b - 1) <= rules.period_tolerance
-        found = np.array([m[1] >= 0 for m in members[1:-1]])
+        found = slip_candidates(members)[1:-1] >= 0
         drop = np.flatnonzero(found & off(a) & off(b) & whole & np.isfinite(p)) + 1
         if drop.size == 0:
             return members, period
@@ -1047,12 +1068,13 @@ def _sparse_beside(bursts: list[list[tuple[float, int]]], counted: list[str],
 
 
 def _bursts_of_run(idx: np.ndarray, times: np.ndarray, weak: np.ndarray, scores: np.ndarray,
-                   rules: PeriodRules) -> list[tuple[list[tuple[float, int]], bool]]:
+                   rules: PeriodRules, *, memo: dict | None = None,
+                   ) -> list[tuple[list[tuple[float, int]], bool]]:
     """The bursts of one run of events: the whole run when it is regular, else its pieces
-    between gaps that are no multiple of the local period."""
+    between gaps that are no multiple of the local period. `memo`: `_local_periods`'."""
     rt = times[idx]
     gaps = np.diff(rt)
-    period = local_periods(gaps, rules)
+    period = _local_periods(gaps, rules, memo)
     with np.errstate(invalid="ignore"):
         ratio = gaps / period
     k = np.rint(np.nan_to_num(ratio, nan=0.0)).astype(int)
