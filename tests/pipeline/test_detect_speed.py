@@ -261,3 +261,77 @@ def test_on_grid_and_bursts_of_run_with_the_periods_memo_equal_what_they_replace
         plain = periodic._bursts_of_run(idx, times, weak, scores, rules)
         assert periodic._bursts_of_run(idx, times, weak, scores, rules, memo=memo) == plain
         assert periodic._bursts_of_run(idx, times, weak, scores, rules, memo=memo) == plain
+
+
+def _stretch_slips_before(stretches, times, seeds, weak, scores, rules, *, gated=False):
+    """`periodic._stretch_slips` as it was (a loop over the slips in numpy scalars)."""
+    wt = times[seeds]
+    out = []
+    for st in stretches:
+        a, b = st[0][0], st[-1][1]
+        i, j = np.searchsorted(wt, [a, b])
+        idx = seeds[i:j]
+        t = times[idx]
+        centres = np.array([0.5 * (f[0] + f[1]) for f in st])
+        local = np.interp(t, centres, [f[2] for f in st])
+        tol = np.minimum(rules.slot_tolerance_s, rules.period_tolerance * local)
+        on = periodic._has_neighbour(t, local, tol)
+        idx, t, local = idx[on], t[on], local[on]
+        if gated:
+            tol = tol[on]
+            phase = periodic._in_phase(t, local)
+            idx, t, local, tol = idx[phase], t[phase], local[phase], tol[phase]
+            keep = periodic._chained_ends(t, local, tol)
+            idx, t, local = idx[keep], t[keep], local[keep]
+        if idx.size < rules.min_events:
+            continue
+        members = []
+        for n in range(idx.size - 1):
+            members.append((float(t[n]), int(idx[n])))
+            ratio = (t[n + 1] - t[n]) / (0.5 * (local[n] + local[n + 1]))
+            k = round(ratio)
+            if 2 <= k <= rules.max_missed + 1 and abs(ratio - k) <= rules.period_tolerance:
+                members += periodic._fill(t[n], t[n + 1], k, times, weak, scores, rules)
+        members.append((float(t[-1]), int(idx[-1])))
+        found = sum(1 for _, c in members if c >= 0)
+        if found < rules.min_found_fraction * len(members):
+            continue
+        out.append(members)
+    return out
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_stretch_slips_equal_what_they_replace(seed):
+    """`_stretch_slips` (the gaps with missed slips found in numpy, the fills as before)
+    equals its old form, the types of every slip's time and candidate too: trains with
+    missed slips (some slots holding weaker peaks), background, frames of one period or a
+    drifting one, seeds and gated peaks."""
+    rng = np.random.default_rng(seed)
+    rules = _period_rules(_resolve(["envelope", "matched"][seed % 2], {}))
+    win = rules.periodicity_window_s
+    for _ in range(10):
+        period = rng.uniform(0.005, 0.03)
+        start = rng.uniform(0, 5)
+        n = int(rng.integers(5, 80))
+        train = start + np.cumsum(period * (1 + rng.normal(0, 0.02, n)))
+        times = np.unique(np.round(np.concatenate(
+            (train, rng.uniform(start - 0.5, train[-1] + 0.5, int(rng.integers(0, 200))))),
+            rng.choice([4, 5, 6])))
+        scores = rng.uniform(0, 10, times.size)
+        scores[np.isin(times, np.round(train, 6))] += rng.uniform(0, 5)
+        weak = np.flatnonzero(scores > rules.gate)
+        seeds = np.flatnonzero(scores > rules.periodicity_gate)
+        frames, a = [], start
+        while a < train[-1]:
+            frames.append((a, a + win, period * rng.choice([1.0, 1.0, 1.02, 0.98, 2.0])))
+            a += win / 2
+        stretches = [frames[i:i + int(rng.integers(1, 4))]
+                     for i in range(0, len(frames), 3)]
+        for gated, pool in ((False, seeds), (True, weak)):
+            got = periodic._stretch_slips(stretches, times, pool, weak, scores, rules,
+                                          gated=gated)
+            want = _stretch_slips_before(stretches, times, pool, weak, scores, rules,
+                                         gated=gated)
+            assert got == want
+            assert ([[(type(x), type(c)) for x, c in m] for m in got]
+                    == [[(type(x), type(c)) for x, c in m] for m in want])

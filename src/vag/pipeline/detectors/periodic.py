@@ -1392,15 +1392,19 @@ def _stretch_slips(stretches: list[list[tuple[float, float, float]]], times: np.
             idx, t, local = idx[keep], t[keep], local[keep]
         if idx.size < rules.min_events:
             continue
+        ratio = (t[1:] - t[:-1]) / (0.5 * (local[:-1] + local[1:]))
+        k = np.rint(ratio)
+        # only a gap of whole periods holds missed slips (others are left as they are)
+        missed = np.flatnonzero((k >= 2) & (k <= rules.max_missed + 1)
+                                & (np.abs(ratio - k) <= rules.period_tolerance))
+        found = list(zip(t.tolist(), idx.tolist(), strict=True))
         members: list[tuple[float, int]] = []
-        for n in range(idx.size - 1):
-            members.append((float(t[n]), int(idx[n])))
-            ratio = (t[n + 1] - t[n]) / (0.5 * (local[n] + local[n + 1]))
-            k = round(ratio)
-            # only a gap of whole periods holds missed slips (others are left as they are)
-            if 2 <= k <= rules.max_missed + 1 and abs(ratio - k) <= rules.period_tolerance:
-                members += _fill(t[n], t[n + 1], k, times, weak, scores, rules)
-        members.append((float(t[-1]), int(idx[-1])))
+        start = 0
+        for n in missed.tolist():  # (the fills from numpy floats, as the slips were)
+            members += found[start:n + 1]
+            members += _fill(t[n], t[n + 1], int(k[n]), times, weak, scores, rules)
+            start = n + 1
+        members += found[start:]
         found = sum(1 for _, c in members if c >= 0)
         if found < rules.min_found_fraction * len(members):
             continue
