@@ -3,6 +3,7 @@ for bit: each against the plain form it replaced, written out here."""
 
 from __future__ import annotations
 
+import itertools
 import random
 import warnings
 
@@ -335,3 +336,99 @@ def test_stretch_slips_equal_what_they_replace(seed):
             assert got == want
             assert ([[(type(x), type(c)) for x, c in m] for m in got]
                     == [[(type(x), type(c)) for x, c in m] for m in want])
+
+
+def _split_off_period_before(members, rules):
+    """`periodic._split_off_period` as it was (the times by a list comprehension)."""
+    if len(members) < 4:
+        return [members]
+    t = np.array([m[0] for m in members])
+    gaps = np.diff(t)
+    pad = np.full(periodic.WINDOW_GAPS, np.nan)
+    windows = np.lib.stride_tricks.sliding_window_view(np.concatenate((pad, gaps, pad)),
+                                                       2 * periodic.WINDOW_GAPS + 1)
+    ratio = gaps / np.nanmedian(windows, axis=1)
+    k = np.rint(ratio)
+    ok = (k >= 1) & (k <= rules.max_missed + 1) & (np.abs(ratio - k) <= periodic.OFF_GRID)
+    cut = np.concatenate(([0], np.flatnonzero(~ok) + 1, [len(members)]))
+    return [members[a:b] for a, b in itertools.pairwise(cut) if b > a]
+
+
+def _tidy_one_before(members, times, weak, weak_s, scores, rules, *, split):
+    """`periodic._tidy_one` as it was: each step reads the slips from its list."""
+    members, period = periodic._on_grid(members, rules)
+    members = periodic._off_grid_runs(members, times, weak, scores, rules, period=period)
+    pieces = _split_off_period_before(members, rules) if split else [members]
+    pieces = [periodic._off_grid_ends(q, weak_s, rules) for piece in pieces
+              for q in periodic._refit_inferred(piece, times, weak, weak_s, scores, rules)]
+    trimmed = (periodic._trim(piece, scores, rules) for piece in pieces)
+    return [piece for piece in trimmed if len(piece) >= rules.min_events]
+
+
+def _untidy_burst(rng):
+    """A burst as the clean-up gets it, with what each step takes out or cuts: a train
+    (period stepping halfway or not) with slots missed, some inferred (on its grid or on
+    half of it), clicks (one to three between two slips), a group off the grid before or
+    after it, weak slips at its ends, ties on a 20 kHz grid; in order or not. Returns the
+    members, the candidates' times and scores."""
+    n = int(rng.choice([2, 4, 6, 12, 20, 40, 120]))
+    period = rng.uniform(0.005, 0.03)
+    steps = np.where(np.arange(n) > n // 2, rng.choice([1.0, 1.0, 0.55, 2.0]), 1.0)
+    gaps = period * steps * rng.choice([1, 1, 1, 1, 2, 3], n) * (1 + rng.normal(0, 0.02, n))
+    t = rng.uniform(0, 100) + np.cumsum(gaps)
+    clicks = ([0.4], [0.3, 0.6], [0.25, 0.5, 0.7])
+    extra = [t[i] + f * period for i in rng.integers(0, n, int(rng.integers(0, 4)))
+             for f in clicks[int(rng.integers(0, 3))]]
+    ends = [t[0] - (rng.uniform(3, 5) + np.arange(int(rng.integers(2, 5)))) * period,
+            t[-1] + (rng.uniform(3, 5) + np.arange(int(rng.integers(2, 5)))) * period]
+    found = np.round(np.concatenate((t, *ends[:int(rng.integers(0, 3))], extra)), 5)
+    background = np.round(rng.uniform(found.min() - 1, found.max() + 1, 300), 5)
+    times = np.unique(np.concatenate((found, background)))
+    scores = rng.uniform(0, 9, times.size)
+    scores[np.isin(times, found)] = rng.uniform(5, 14, np.isin(times, found).sum())
+    cand = np.searchsorted(times, found)
+    members = [(float(times[c]), int(c)) for c in cand]
+    for i in rng.integers(0, len(members), int(rng.integers(0, max(2, n // 4)))):
+        if rng.random() < 0.5:  # an inferred slip instead of a found one
+            members[i] = (members[i][0] + float(rng.choice([0.0, 1e-4])), -1)
+        else:  # an inferred one half-way to the next slip
+            members.append((members[i][0] + 0.5 * period, -1))
+    if rng.random() < 0.5:
+        rng.shuffle(members)
+    else:
+        members.sort()
+    return members, times, scores
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_tidy_one_with_slip_arrays_equals_the_steps_alone(seed):
+    """`_tidy_one` handing the slips' arrays from step to step (`_on_grid_slips`,
+    `_off_grid_runs`, `_split_off_period`, `_refit_inferred`, `_off_grid_ends`, `_trim`
+    with `slips`) equals the steps each reading its own list, with and without a memo;
+    `_split_off_period` equals its old form; `_in_order` is ``sorted(m) == m``."""
+    rng = np.random.default_rng(seed)
+    rules = _period_rules(_resolve(["envelope", "matched"][seed % 2], {}))
+    for _ in range(25):
+        members, times, scores = _untidy_burst(rng)
+        weak = np.flatnonzero(scores > rules.gate)
+        weak_s = times[weak]
+        arrays = (periodic.slip_times(members), periodic.slip_candidates(members))
+        assert periodic._in_order(*arrays) == (sorted(members) == members)
+        for split in (True, False):
+            want = _tidy_one_before(members, times, weak, weak_s, scores, rules, split=split)
+            for memo in (None, {}):
+                got = periodic._tidy_one(members, times, weak, weak_s, scores, rules,
+                                         split=split, memo=memo, slips=arrays)
+                assert got == want
+                assert ([[(type(x), type(c)) for x, c in q] for q in got]
+                        == [[(type(x), type(c)) for x, c in q] for q in want])
+        ordered = sorted(members)
+        both = (periodic.slip_times(ordered), periodic.slip_candidates(ordered))
+        for given in (None, both):
+            assert (periodic._split_off_period(ordered, rules, slips=given)
+                    == _split_off_period_before(ordered, rules))
+    ties = [(1.0, 3), (1.0, 2), (-0.0, 1), (0.0, 0), (0.0, 0), (2.0, -1)]
+    for _ in range(200):
+        m = [ties[i] for i in rng.integers(0, len(ties), int(rng.integers(0, 6)))]
+        assert periodic._in_order(periodic.slip_times(m), periodic.slip_candidates(m)) == (
+            sorted(m) == m)

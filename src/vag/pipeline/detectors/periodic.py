@@ -84,6 +84,10 @@ SPARSE_GAP = 2.0
 #: periodic only when peaks at random share its lag this rarely, over all lags tried.
 PERIODICITY_CHANCE = 1e-4
 
+#: The times (s, float64) and candidates (int64, -1 for an inferred slip) of a burst's slips
+#: in order, as `slip_times` and `slip_candidates` read them from its list.
+_Slips = tuple[np.ndarray, np.ndarray]
+
 
 @dataclass(frozen=True)
 class PeriodRules:
@@ -451,12 +455,12 @@ def _tidy(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.n
         cut = split and kind != "events"  # (a regular run of events is never cut)
         # (the slips' bytes: a tuple of them would keep every slip of every burst alive,
         # +45 MB on a 2 h session)
-        key = ((slip_times(members).tobytes(), slip_candidates(members).tobytes(), kind, cut)
-               if memo is not None else None)
+        slips = (slip_times(members), slip_candidates(members)) if memo is not None else None
+        key = (slips[0].tobytes(), slips[1].tobytes(), kind, cut) if slips else None
         kept = memo.get(key) if memo is not None else None
         if kept is None:
             kept = _tidy_one(members, times, weak, weak_s, scores, rules, split=cut,
-                             memo=memo)
+                             memo=memo, slips=slips)
             if memo is not None:
                 memo[key] = kept
         out += [list(q) for q in kept]
@@ -466,33 +470,46 @@ def _tidy(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.n
 
 def _tidy_one(members: list[tuple[float, int]], times: np.ndarray, weak: np.ndarray,
               weak_s: np.ndarray, scores: np.ndarray, rules: PeriodRules, *, split: bool,
-              memo: dict | None = None) -> list[list[tuple[float, int]]]:
+              memo: dict | None = None, slips: _Slips | None = None,
+              ) -> list[list[tuple[float, int]]]:
     """The pieces `_tidy` keeps of one burst (`split`: cut where it loses its period;
-    `memo`: `_tidy`'s)."""
-    members, period = _on_grid(members, rules, memo=memo)
-    members = _off_grid_runs(members, times, weak, scores, rules, period=period)
-    pieces = _split_off_period(members, rules) if split else [members]
-    pieces = [_off_grid_ends(q, weak_s, rules) for piece in pieces
-              for q in _refit_inferred(piece, times, weak, weak_s, scores, rules)]
-    trimmed = (_trim(piece, scores, rules) for piece in pieces)
-    return [piece for piece in trimmed if len(piece) >= rules.min_events]
+    `memo`: `_tidy`'s; `slips`: the times and candidates of `members`, where known).
+
+    Each step takes the slip arrays of its input from the step before where that step
+    returned what it was given (the usual case: a train is left as it is), instead of
+    reading them from the list again (445-slip bursts, ~15 us a read)."""
+    members, period, slips = _on_grid_slips(members, rules, memo=memo, slips=slips)
+    kept = _off_grid_runs(members, times, weak, scores, rules, period=period, slips=slips)
+    slips, members = (slips if kept is members else None), kept
+    pieces = _split_off_period(members, rules, slips=slips) if split else [members]
+    whole = slips if len(pieces) == 1 and len(pieces[0]) == len(members) else None
+    out: list[list[tuple[float, int]]] = []
+    for piece in pieces:
+        for q in _refit_inferred(piece, times, weak, weak_s, scores, rules, slips=whole):
+            known = whole if q is piece else None
+            ends = _off_grid_ends(q, weak_s, rules, slips=known)
+            trimmed = _trim(ends, scores, rules, slips=known if ends is q else None)
+            if len(trimmed) >= rules.min_events:
+                out.append(trimmed)
+    return out
 
 
 def _refit_inferred(members: list[tuple[float, int]], times: np.ndarray, weak: np.ndarray,
-                    weak_s: np.ndarray, scores: np.ndarray, rules: PeriodRules,
-                    ) -> list[list[tuple[float, int]]]:
+                    weak_s: np.ndarray, scores: np.ndarray, rules: PeriodRules, *,
+                    slips: _Slips | None = None) -> list[list[tuple[float, int]]]:
     """`members` (sorted) with each run of inferred slips checked against one phase fitted
     over the found slips around it (`_fitted_grid` of up to `WINDOW_GAPS` found slips on
     either side): the run's found ends must be a whole number k of that period apart
     (within `OFF_GRID`), and the run then holds k - 1 slips (re-filled where it held
     another number: a local period of half the train's had put a slip half-way in each
     gap); where they are no whole number apart the burst is cut there (the slips were
-    inferred on a period the found ones do not share)."""
-    f = np.flatnonzero(slip_candidates(members) >= 0)
+    inferred on a period the found ones do not share). `slips`: as `_tidy_one`'s."""
+    t, c = slips or (None, slip_candidates(members))
+    f = np.flatnonzero(c >= 0)
     runs = np.flatnonzero(np.diff(f) > 1)  # found slips f[q], f[q + 1] with inferred between
     if runs.size == 0:
         return [members]
-    tf = slip_times(members)[f]
+    tf = (slip_times(members) if t is None else t)[f]
     # the harmonic periods of every run's window of found gaps at once (as `local_periods`)
     pad = np.full(WINDOW_GAPS, np.nan)
     windows = np.lib.stride_tricks.sliding_window_view(
@@ -525,15 +542,15 @@ def _refit_inferred(members: list[tuple[float, int]], times: np.ndarray, weak: n
     return pieces
 
 
-def _split_off_period(members: list[tuple[float, int]], rules: PeriodRules,
-                      ) -> list[list[tuple[float, int]]]:
+def _split_off_period(members: list[tuple[float, int]], rules: PeriodRules, *,
+                      slips: _Slips | None = None) -> list[list[tuple[float, int]]]:
     """A burst counted by its period, cut at the gaps that are no whole number of its local
     period (the median of the gaps within +- `WINDOW_GAPS`: filled in, a train's gaps are
     mostly one period), within `OFF_GRID`: background events around a train that a period
-    of their own had tied to it."""
+    of their own had tied to it. `slips`: as `_tidy_one`'s."""
     if len(members) < 4:
         return [members]
-    t = np.array([m[0] for m in members])
+    t = slip_times(members) if slips is None else slips[0]
     gaps = np.diff(t)
     pad = np.full(WINDOW_GAPS, np.nan)
     windows = np.lib.stride_tricks.sliding_window_view(np.concatenate((pad, gaps, pad)),
@@ -545,8 +562,8 @@ def _split_off_period(members: list[tuple[float, int]], rules: PeriodRules,
     return [members[a:b] for a, b in itertools.pairwise(cut) if b > a]
 
 
-def _trim(members: list[tuple[float, int]], scores: np.ndarray, rules: PeriodRules,
-          ) -> list[tuple[float, int]]:
+def _trim(members: list[tuple[float, int]], scores: np.ndarray, rules: PeriodRules, *,
+          slips: _Slips | None = None) -> list[tuple[float, int]]:
     """`members` (sorted) from its first to its last *solid* slip (found, scoring at least
     `_edge_floor` of the burst's found slips), without the solid slips at either end that
     reach the rest of the train only across more than ``max_edge_missed_slips`` missed
@@ -555,8 +572,8 @@ def _trim(members: list[tuple[float, int]], scores: np.ndarray, rules: PeriodRul
     much weaker slips, and an event several empty slots before a train is background that
     happens to sit on its grid; background events before a strong train, chained to it by
     gaps of at most ``max_event_gap_ms`` and gated peaks or inferred slips between, are
-    both."""
-    c = slip_candidates(members)
+    both. `slips`: as `_tidy_one`'s."""
+    c = slip_candidates(members) if slips is None else slips[1]
     found = c >= 0
     if not found.any():
         return []
@@ -589,11 +606,26 @@ def _on_grid(members: list[tuple[float, int]], rules: PeriodRules, *,
     while together they are one period (a click or a background peak inside the train);
     and the local periods of their gaps (`local_periods`; None where not computed). `memo`:
     `_local_periods`'."""
-    members = sorted(members)
+    members, period, _ = _on_grid_slips(members, rules, memo=memo)
+    return members, period
+
+
+def _on_grid_slips(members: list[tuple[float, int]], rules: PeriodRules, *,
+                   memo: dict | None = None, slips: _Slips | None = None,
+                   ) -> tuple[list[tuple[float, int]], np.ndarray | None, _Slips]:
+    """`_on_grid`, and the times and candidates of the slips it returns; `slips`: those of
+    `members`, where known (then, where they are in order as `sorted` puts them, the list
+    is not sorted nor read again)."""
+    t, c = slips or (None, None)
+    if t is None or not _in_order(t, c):
+        members = sorted(members)
+        t, c = slip_times(members), slip_candidates(members)
+    else:
+        members = list(members)  # (a new list, as `sorted` gives)
     for _ in range(3):  # a removal can put a neighbour back on the grid; rarely more
         if len(members) < 3:
-            return members, None
-        gaps = np.diff(slip_times(members))
+            return members, None, (t, c)
+        gaps = np.diff(t)
         period = _local_periods(gaps, rules, memo)
         p = np.sqrt(period[:-1] * period[1:])  # at each inner member
         with np.errstate(invalid="ignore"):
@@ -602,19 +634,29 @@ def _on_grid(members: list[tuple[float, int]], rules: PeriodRules, *,
         # in one period's gap (a motion's speed ramps stretch the gaps of its first and last
         # slips to 1.5-2.5 local periods: no slip there is taken for a click)
         whole = np.abs(a + b - 1) <= rules.period_tolerance
-        found = slip_candidates(members)[1:-1] >= 0
+        found = c[1:-1] >= 0
         drop = np.flatnonzero(found & off(a) & off(b) & whole & np.isfinite(p)) + 1
         if drop.size == 0:
-            return members, period
+            return members, period, (t, c)
         drop = drop[np.concatenate(([True], np.diff(drop) > 1))]  # not two neighbours at once
         gone = set(drop.tolist())
         members = [m for n, m in enumerate(members) if n not in gone]
-    return members, None
+        keep = np.ones(t.size, dtype=bool)
+        keep[drop] = False
+        t, c = t[keep], c[keep]
+    return members, None, (t, c)
+
+
+def _in_order(t: np.ndarray, c: np.ndarray) -> bool:
+    """Whether slips of times `t` and candidates `c` are in the order `sorted` gives their
+    (time, candidate) pairs (by time, then candidate; a NaN time: no)."""
+    dt = np.diff(t)
+    return bool(np.all((dt > 0) | ((dt == 0) & (np.diff(c) >= 0))))
 
 
 def _off_grid_runs(members: list[tuple[float, int]], times: np.ndarray, weak: np.ndarray,
                    scores: np.ndarray, rules: PeriodRules, *, period: np.ndarray | None = None,
-                   ) -> list[tuple[float, int]]:
+                   slips: _Slips | None = None) -> list[tuple[float, int]]:
     """`members` (sorted) with the slips that break an otherwise whole stretch of the grid
     re-filled: a stretch of two or three gaps whose first and last are no whole number of
     local periods (off by more than `OFF_GRID`), between gaps that are (within
@@ -629,10 +671,10 @@ def _off_grid_runs(members: list[tuple[float, int]], times: np.ndarray, weak: np
     train (whole gaps on both sides): at a motion's speed ramps, its ends, the gaps
     stretch to 1.5-2.5 local periods one after another, and a longer run of off gaps is a
     change of period, not a click. `period`: the local periods of the gaps where known
-    (`_on_grid`'s)."""
+    (`_on_grid`'s); `slips`: as `_tidy_one`'s."""
     if len(members) < 5:
         return members
-    t = slip_times(members)
+    t = slip_times(members) if slips is None else slips[0]
     gaps = np.diff(t)
     if period is None:
         period = local_periods(gaps, rules)
@@ -644,7 +686,8 @@ def _off_grid_runs(members: list[tuple[float, int]], times: np.ndarray, weak: np
     if np.count_nonzero(off[1:-1]) < 2:  # the commonest case: no stretch to look at
         return members
     cum = np.concatenate(([0.0], np.cumsum(gaps)))
-    found_cum = np.concatenate(([0], np.cumsum(slip_candidates(members) >= 0)))
+    found_cum = np.concatenate(([0], np.cumsum(
+        (slip_candidates(members) if slips is None else slips[1]) >= 0)))
     spans: list[tuple[int, int, int]] = []  # (first gap, last gap + 1, whole periods)
     for size in (2, 3):  # every stretch of that many gaps at once
         a = np.arange(1, gaps.size - size)
@@ -684,7 +727,7 @@ RAMP_GAPS = 2.5
 
 
 def _off_grid_ends(members: list[tuple[float, int]], weak_s: np.ndarray, rules: PeriodRules,
-                   ) -> list[tuple[float, int]]:
+                   *, slips: _Slips | None = None) -> list[tuple[float, int]]:
     """`members` (sorted) without a short end group (two to `WINDOW_GAPS` slips, no more
     than `RAMP_GAPS` periods apart) that reaches the train only across an empty gap of more
     than `RAMP_GAPS` periods that is no whole number of them (by more than `OFF_GRID`), the
@@ -700,12 +743,11 @@ def _off_grid_ends(members: list[tuple[float, int]], weak_s: np.ndarray, rules: 
     ``2``: two of the recording's peaks 4.55 and 4.6 periods before the train's first).
     A lone slip beyond such a gap may be a motion's last, the knee slowing to a stop (3.8
     periods after the train in `eval_detect.py`'s 6 dB session at age 22): it is left to
-    `_trim`."""
+    `_trim`. `slips`: as `_tidy_one`'s."""
     n = len(members)
     if n < 2 * WINDOW_GAPS + 2:
         return members
-    t = slip_times(members)
-    c = slip_candidates(members)
+    t, c = slips or (slip_times(members), slip_candidates(members))
     gaps = np.diff(t)
     p_est = median(gaps)
     lo, hi = 0, n
