@@ -234,11 +234,49 @@ def _clicked_train(rng):
     return members
 
 
+def _bursts_of_run_before(idx, times, weak, scores, rules):
+    """`periodic._bursts_of_run` as it was (no memo, `np.nan_to_num` of the ratios twice)."""
+    rt = times[idx]
+    gaps = np.diff(rt)
+    period = periodic.local_periods(gaps, rules)
+    with np.errstate(invalid="ignore"):
+        ratio = gaps / period
+    k = np.rint(np.nan_to_num(ratio, nan=0.0)).astype(int)
+    fits = (k >= 1) & (k <= rules.max_missed + 1) & (np.abs(np.nan_to_num(ratio) - k)
+                                                    <= rules.period_tolerance)
+    if periodic.irregularity(rt) <= rules.max_irregularity:
+        members = periodic._burst(rt, idx, k, fits, times, weak, scores, rules, regular=True)
+        return [members] if members[0] else []
+    if np.mean(fits) < rules.min_periodic_fraction:
+        return []
+    out = []
+    last_b, last_p = -1, np.nan
+    cut = np.concatenate(([0], np.flatnonzero(~fits) + 1, [idx.size]))
+    for a, b in itertools.pairwise(cut):
+        if b - a < rules.min_events:
+            continue
+        members, flag = periodic._burst(rt[a:b], idx[a:b], k[a:b - 1], fits[a:b - 1], times,
+                                        weak, scores, rules, regular=False)
+        if not members:
+            continue
+        p = periodic.median(gaps[a:b - 1] / k[a:b - 1])
+        n = (periodic._whole_periods(rt[a] - rt[last_b - 1], last_p, p, rules)
+             if last_b > 0 else 0)
+        if n:
+            bridge = periodic._fill(rt[last_b - 1], rt[a], n, times, weak, scores, rules)
+            out[-1] = (out[-1][0] + bridge + members, True)
+        else:
+            out.append((members, flag))
+        last_b, last_p = b, p
+    return out
+
+
 @pytest.mark.parametrize("seed", range(30))
 def test_on_grid_and_bursts_of_run_with_the_periods_memo_equal_what_they_replace(seed):
     """`_on_grid` (slip arrays, local periods through `_local_periods`) equals its old form
     with and without a memo, also when the memo holds the periods of `_bursts_of_run`'s
-    gaps; `_bursts_of_run` with a memo equals it without; a memo's periods are read-only."""
+    gaps; `_bursts_of_run` equals its old form, with a memo as without; a memo's periods
+    are read-only."""
     rng = np.random.default_rng(seed)
     rules = _period_rules(_resolve(["envelope", "matched"][seed % 2], {}))
     memo: dict = {}
@@ -260,6 +298,7 @@ def test_on_grid_and_bursts_of_run_with_the_periods_memo_equal_what_they_replace
         weak = np.flatnonzero(scores > rules.gate)
         idx = np.arange(times.size)
         plain = periodic._bursts_of_run(idx, times, weak, scores, rules)
+        assert plain == _bursts_of_run_before(idx, times, weak, scores, rules)
         assert periodic._bursts_of_run(idx, times, weak, scores, rules, memo=memo) == plain
         assert periodic._bursts_of_run(idx, times, weak, scores, rules, memo=memo) == plain
 

@@ -1119,9 +1119,9 @@ def _bursts_of_run(idx: np.ndarray, times: np.ndarray, weak: np.ndarray, scores:
     period = _local_periods(gaps, rules, memo)
     with np.errstate(invalid="ignore"):
         ratio = gaps / period
-    k = np.rint(np.nan_to_num(ratio, nan=0.0)).astype(int)
-    fits = (k >= 1) & (k <= rules.max_missed + 1) & (np.abs(np.nan_to_num(ratio) - k)
-                                                    <= rules.period_tolerance)
+    ratio = np.nan_to_num(ratio, nan=0.0)
+    k = np.rint(ratio).astype(int)
+    fits = (k >= 1) & (k <= rules.max_missed + 1) & (np.abs(ratio - k) <= rules.period_tolerance)
     if irregularity(rt) <= rules.max_irregularity:  # the regular run of the clean case
         members = _burst(rt, idx, k, fits, times, weak, scores, rules, regular=True)
         return [members] if members[0] else []
@@ -1597,12 +1597,19 @@ def _gated_period(t: np.ndarray, prev: float, rules: PeriodRules) -> float:
 def _share_at(t: np.ndarray, lag: float, rules: PeriodRules) -> tuple[float, float]:
     """(the median of the lags near `lag`, the share of the events of a frame, times `t`,
     that could show a successor that `lag` later and do, among their next 8)."""
+    # (`_shares` of the one lag, its floats as there, in half its numpy calls: 26 calls
+    # per 60 s, on the frames `_anchored_stretches` walks)
     lags = _next_lags(t)
-    share, hit, n_eligible = _shares(t, lags, np.array([lag]), rules)
-    if n_eligible[0] < rules.periodicity_min_events // 2:
+    tol = np.minimum(rules.slot_tolerance_s, rules.period_tolerance * lag)
+    hit = np.abs(lags - lag) <= tol
+    eligible = t <= t[-1] - lag + tol
+    n_eligible = int(np.count_nonzero(eligible))
+    if n_eligible < rules.periodicity_min_events // 2:
         return lag, 0.0
-    near = lags[hit[0]]
-    return median(near) if near.size else lag, float(share[0])
+    seen = (hit.view(np.uint64)[:, 0] != 0) & eligible  # (an event's 8 hits: 8 bytes)
+    near = lags[hit]
+    return (median(near) if near.size else lag,
+            float(np.count_nonzero(seen) / max(n_eligible, 1)))
 
 
 def _beyond_chance(t: np.ndarray, period: float, share: float, rules: PeriodRules, *,
