@@ -471,3 +471,32 @@ def test_tidy_one_with_slip_arrays_equals_the_steps_alone(seed):
         m = [ties[i] for i in rng.integers(0, len(ties), int(rng.integers(0, 6)))]
         assert periodic._in_order(periodic.slip_times(m), periodic.slip_candidates(m)) == (
             sorted(m) == m)
+
+
+def _period_weight_before(t, period):
+    """`periodic._period_weight` as it was (the slot numbers in numpy)."""
+    ts = np.asarray(t, dtype=float)
+    if ts.size < 2 or not np.isfinite(period) or period <= 0:
+        return 0.0
+    n = periodic._slot_numbers(np.diff(ts) / period)
+    return float(np.sum((n - n.mean()) ** 2))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_period_weight_equals_what_it_replaces(seed):
+    """`_period_weight` (the slot numbers as Python ints) bit for bit as before: train ends
+    of 0-20 slips, lists and arrays, a NaN or infinite time, periods NaN, zero, the
+    train's and far off it."""
+    rng = np.random.default_rng(seed)
+    for _ in range(300):
+        t, _ = _train_ends(rng)
+        if t.size > 2 and rng.random() < 0.1:
+            t[int(rng.integers(0, t.size))] = rng.choice([np.nan, np.inf])
+        with np.errstate(all="ignore"):
+            p = float(np.median(np.diff(t))) if t.size > 1 else 0.01
+        for period in (np.nan, 0.0, p, p * rng.uniform(0.3, 3), 1e-9):
+            for times in (t, t.tolist()):
+                with np.errstate(all="ignore"):
+                    got = periodic._period_weight(times, period)
+                    want = _period_weight_before(times, period)
+                assert np.float64(got).tobytes() == np.float64(want).tobytes()

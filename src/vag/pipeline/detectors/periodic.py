@@ -193,8 +193,10 @@ def local_periods(gaps: np.ndarray, rules: PeriodRules) -> np.ndarray:
     even = np.flatnonzero(size % 2 == 0)  # at the ends only
     med[even] = (ordered[even, size[even] // 2 - 1] + med[even]) / 2
     # the usual case: a plateau of equal gaps (one median, no search)
-    near = np.abs(windows / med[:, None] - 1.0) <= tol  # the padding: NaN, not near
-    plateau = np.count_nonzero(near, axis=1) / size >= rules.min_periodic_fraction
+    # (the windows' columns as rows: the counts summed over 2 WINDOW_GAPS + 1 rows of all
+    # gaps, not along each window, at half the cost)
+    near = np.abs(windows.T / med - 1.0) <= tol  # the padding: NaN, not near
+    plateau = np.add.reduce(near, axis=0) / size >= rules.min_periodic_fraction
     out[plateau] = med[plateau]
     rest = np.flatnonzero(~plateau)
     if rest.size:  # the search, all windows at once
@@ -816,8 +818,12 @@ def _period_weight(t: list[float] | np.ndarray, period: float) -> float:
     ts = np.asarray(t, dtype=float)
     if ts.size < 2 or not np.isfinite(period) or period <= 0:
         return 0.0
-    n = _slot_numbers(np.diff(ts) / period)
-    return float(np.sum((n - n.mean()) ** 2))
+    n = _listed_slots(np.diff(ts).tolist(), period)
+    if n is None:  # (a gap not finite)
+        n = _slot_numbers(np.diff(ts) / period)
+        return float(np.sum((n - n.mean()) ** 2))
+    # (integers: their mean exact, as numpy's; the sum of squares numpy's own)
+    return float(np.sum((np.array(n, dtype=float) - sum(n) / len(n)) ** 2))
 
 
 def _fitted_grid(t: np.ndarray, weak_s: np.ndarray, rules: PeriodRules, *,
@@ -894,6 +900,20 @@ def _fitted_grid(t: np.ndarray, weak_s: np.ndarray, rules: PeriodRules, *,
             return fit
         p = slope / 2
     return float(p), fit[1], fit[2], np.nan
+
+
+def _listed_slots(gaps: list[float], period: float) -> list[int] | None:
+    """`_slot_numbers` of `gaps` (s) in `period`s, as ints (None where a ratio is not
+    finite)."""
+    out = [0]
+    n = 0
+    try:
+        for g in gaps:
+            n += max(round(g / period), 1)
+            out.append(n)
+    except (ArithmeticError, ValueError):
+        return None
+    return out
 
 
 def _whole_slots(gaps: list[float], period: float) -> list[int] | None:
