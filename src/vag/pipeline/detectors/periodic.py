@@ -84,6 +84,10 @@ SPARSE_GAP = 2.0
 #: periodic only when peaks at random share its lag this rarely, over all lags tried.
 PERIODICITY_CHANCE = 1e-4
 
+#: The times (s, float64) and candidates (int64, -1 for an inferred slip) of a burst's slips
+#: in order, as `slip_times` and `slip_candidates` read them from its list.
+_Slips = tuple[np.ndarray, np.ndarray]
+
 
 @dataclass(frozen=True)
 class PeriodRules:
@@ -139,25 +143,33 @@ def harmonic_period(gaps: np.ndarray, *, tolerance: float, max_multiple: int,
     A gap g is k x P when k = round(g / P) is 1..`max_multiple` and |g / P - k| <=
     `tolerance`. The returned P is refined as the median of g / k over the explained gaps.
     """
+    # (called on a train's 8 end gaps dozens of times per stream: the cost is the number of
+    # numpy calls. A candidate repeated gives a row equal to its twin's, so the largest
+    # good one is the same without `np.unique`; the median of the few g / k in floats as
+    # `bursts.median`, which is np.median's to the bit)
     gaps = np.asarray(gaps, dtype=float)
     if gaps.size == 0:
         return float("nan")
-    cand = (gaps[:, None] / np.arange(1, max_multiple + 1)[None, :]).ravel()
-    cand = np.unique(cand[cand >= min_period_s])
+    cand = np.divide.outer(gaps, np.arange(1, max_multiple + 1)).ravel()
+    cand = np.sort(cand[cand >= min_period_s])
     if cand.size == 0:
         return float("nan")
-    ratio = gaps[None, :] / cand[:, None]
+    ratio = gaps / cand[:, None]
     k = np.rint(ratio)
     ok = (k >= 1) & (k <= max_multiple) & (np.abs(ratio - k) <= tolerance)
-    frac = ok.mean(axis=1)
+    frac = np.add.reduce(ok, axis=1) / gaps.size
     best = float(frac.max())
     if best < min_fraction:
         return float("nan")
     # the largest period that explains nearly as many gaps as the best one: P / 2 explains
     # every gap P does (so it is not taken), 2 P only the even multiples (so it is not taken)
-    good = np.flatnonzero(frac >= best - OCTAVE_SLACK)
-    j = good[-1]  # cand is sorted
-    return float(np.median(gaps[ok[j]] / k[j, ok[j]]))
+    j = int(np.flatnonzero(frac >= best - OCTAVE_SLACK)[-1])  # cand is sorted
+    v = sorted(g / q for g, q, o in zip(gaps.tolist(), k[j].tolist(), ok[j].tolist(),
+                                        strict=True) if o)
+    if not v:  # (only with min_fraction <= 0)
+        return float("nan")
+    h = len(v) // 2
+    return 0.0 + v[h] if len(v) % 2 else (0.0 + v[h - 1] + v[h]) / 2
 
 
 def local_periods(gaps: np.ndarray, rules: PeriodRules) -> np.ndarray:
@@ -181,8 +193,10 @@ def local_periods(gaps: np.ndarray, rules: PeriodRules) -> np.ndarray:
     even = np.flatnonzero(size % 2 == 0)  # at the ends only
     med[even] = (ordered[even, size[even] // 2 - 1] + med[even]) / 2
     # the usual case: a plateau of equal gaps (one median, no search)
-    near = np.abs(windows / med[:, None] - 1.0) <= tol  # the padding: NaN, not near
-    plateau = np.count_nonzero(near, axis=1) / size >= rules.min_periodic_fraction
+    # (the windows' columns as rows: the counts summed over 2 WINDOW_GAPS + 1 rows of all
+    # gaps, not along each window, at half the cost)
+    near = np.abs(windows.T / med - 1.0) <= tol  # the padding: NaN, not near
+    plateau = np.add.reduce(near, axis=0) / size >= rules.min_periodic_fraction
     out[plateau] = med[plateau]
     rest = np.flatnonzero(~plateau)
     if rest.size:  # the search, all windows at once
@@ -190,6 +204,22 @@ def local_periods(gaps: np.ndarray, rules: PeriodRules) -> np.ndarray:
                                       max_multiple=rules.max_missed + 1,
                                       min_fraction=rules.min_periodic_fraction,
                                       min_period_s=rules.min_period_s)
+    return out
+
+
+def _local_periods(gaps: np.ndarray, rules: PeriodRules, memo: dict | None) -> np.ndarray:
+    """`local_periods` of `gaps` (float64), kept in `memo` (`track_bursts`' one) by their
+    bytes and looked up there (read-only): a regular run's gaps are its burst's in
+    `_on_grid` when `_covered` and `_tidy` clean it up (12 of the 22 calls on the bench
+    signal)."""
+    if memo is None:
+        return local_periods(gaps, rules)
+    gaps = np.asarray(gaps, dtype=float)
+    key = ("periods", gaps.tobytes())
+    out = memo.get(key)
+    if out is None:
+        out = memo[key] = local_periods(gaps, rules)
+        out.flags.writeable = False
     return out
 
 
@@ -308,6 +338,11 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
     bursts: list[list[tuple[float, int]]] = []
     periodic_flags: list[bool] = []
     counted: list[str] = []
+    # `_tidy`'s pieces and the local periods of the gaps `_bursts_of_run` and `_on_grid` take
+    # them of (`_local_periods`): a burst that no edge extends is tidied once, a regular run
+    # of events that the clean-up, merging and joining left as it was is not tidied again,
+    # and a run's gaps are its burst's until an edge or a fill changes them
+    memo: dict = {}
     st = times[strong]
     if st.size:
         run = np.concatenate(([0], np.cumsum(np.diff(st) > rules.max_gap_s)))
@@ -315,14 +350,12 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
         for a, b in itertools.pairwise(bounds):
             if b - a < rules.min_events:
                 continue
-            for members, periodic in _bursts_of_run(strong[a:b], times, weak, scores, rules):
+            for members, periodic in _bursts_of_run(strong[a:b], times, weak, scores, rules,
+                                                    memo=memo):
                 bursts.append(members)
                 periodic_flags.append(periodic)
                 counted.append("period" if periodic else "events")
     # where single slips are invisible: periodic stretches of the gated candidates
-    # `_tidy`'s: a burst that no edge extends is tidied once, and a regular run of events
-    # that the clean-up, merging and joining left as it was is not tidied again
-    memo: dict = {}
     covered = _covered(bursts, counted, times, weak, scores, rules, memo=memo)
     for members in _periodicity_bursts(times, np.flatnonzero(scores > rules.periodicity_gate),
                                        weak, scores, rules, covered):
@@ -424,11 +457,12 @@ def _tidy(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.n
         cut = split and kind != "events"  # (a regular run of events is never cut)
         # (the slips' bytes: a tuple of them would keep every slip of every burst alive,
         # +45 MB on a 2 h session)
-        key = ((slip_times(members).tobytes(), slip_candidates(members).tobytes(), kind, cut)
-               if memo is not None else None)
+        slips = (slip_times(members), slip_candidates(members)) if memo is not None else None
+        key = (slips[0].tobytes(), slips[1].tobytes(), kind, cut) if slips else None
         kept = memo.get(key) if memo is not None else None
         if kept is None:
-            kept = _tidy_one(members, times, weak, weak_s, scores, rules, split=cut)
+            kept = _tidy_one(members, times, weak, weak_s, scores, rules, split=cut,
+                             memo=memo, slips=slips)
             if memo is not None:
                 memo[key] = kept
         out += [list(q) for q in kept]
@@ -438,32 +472,46 @@ def _tidy(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.n
 
 def _tidy_one(members: list[tuple[float, int]], times: np.ndarray, weak: np.ndarray,
               weak_s: np.ndarray, scores: np.ndarray, rules: PeriodRules, *, split: bool,
+              memo: dict | None = None, slips: _Slips | None = None,
               ) -> list[list[tuple[float, int]]]:
-    """The pieces `_tidy` keeps of one burst (`split`: cut where it loses its period)."""
-    members, period = _on_grid(members, rules)
-    members = _off_grid_runs(members, times, weak, scores, rules, period=period)
-    pieces = _split_off_period(members, rules) if split else [members]
-    pieces = [_off_grid_ends(q, weak_s, rules) for piece in pieces
-              for q in _refit_inferred(piece, times, weak, weak_s, scores, rules)]
-    trimmed = (_trim(piece, scores, rules) for piece in pieces)
-    return [piece for piece in trimmed if len(piece) >= rules.min_events]
+    """The pieces `_tidy` keeps of one burst (`split`: cut where it loses its period;
+    `memo`: `_tidy`'s; `slips`: the times and candidates of `members`, where known).
+
+    Each step takes the slip arrays of its input from the step before where that step
+    returned what it was given (the usual case: a train is left as it is), instead of
+    reading them from the list again (445-slip bursts, ~15 us a read)."""
+    members, period, slips = _on_grid_slips(members, rules, memo=memo, slips=slips)
+    kept = _off_grid_runs(members, times, weak, scores, rules, period=period, slips=slips)
+    slips, members = (slips if kept is members else None), kept
+    pieces = _split_off_period(members, rules, slips=slips) if split else [members]
+    whole = slips if len(pieces) == 1 and len(pieces[0]) == len(members) else None
+    out: list[list[tuple[float, int]]] = []
+    for piece in pieces:
+        for q in _refit_inferred(piece, times, weak, weak_s, scores, rules, slips=whole):
+            known = whole if q is piece else None
+            ends = _off_grid_ends(q, weak_s, rules, slips=known)
+            trimmed = _trim(ends, scores, rules, slips=known if ends is q else None)
+            if len(trimmed) >= rules.min_events:
+                out.append(trimmed)
+    return out
 
 
 def _refit_inferred(members: list[tuple[float, int]], times: np.ndarray, weak: np.ndarray,
-                    weak_s: np.ndarray, scores: np.ndarray, rules: PeriodRules,
-                    ) -> list[list[tuple[float, int]]]:
+                    weak_s: np.ndarray, scores: np.ndarray, rules: PeriodRules, *,
+                    slips: _Slips | None = None) -> list[list[tuple[float, int]]]:
     """`members` (sorted) with each run of inferred slips checked against one phase fitted
     over the found slips around it (`_fitted_grid` of up to `WINDOW_GAPS` found slips on
     either side): the run's found ends must be a whole number k of that period apart
     (within `OFF_GRID`), and the run then holds k - 1 slips (re-filled where it held
     another number: a local period of half the train's had put a slip half-way in each
     gap); where they are no whole number apart the burst is cut there (the slips were
-    inferred on a period the found ones do not share)."""
-    f = np.flatnonzero(slip_candidates(members) >= 0)
+    inferred on a period the found ones do not share). `slips`: as `_tidy_one`'s."""
+    t, c = slips or (None, slip_candidates(members))
+    f = np.flatnonzero(c >= 0)
     runs = np.flatnonzero(np.diff(f) > 1)  # found slips f[q], f[q + 1] with inferred between
     if runs.size == 0:
         return [members]
-    tf = slip_times(members)[f]
+    tf = (slip_times(members) if t is None else t)[f]
     # the harmonic periods of every run's window of found gaps at once (as `local_periods`)
     pad = np.full(WINDOW_GAPS, np.nan)
     windows = np.lib.stride_tricks.sliding_window_view(
@@ -496,15 +544,15 @@ def _refit_inferred(members: list[tuple[float, int]], times: np.ndarray, weak: n
     return pieces
 
 
-def _split_off_period(members: list[tuple[float, int]], rules: PeriodRules,
-                      ) -> list[list[tuple[float, int]]]:
+def _split_off_period(members: list[tuple[float, int]], rules: PeriodRules, *,
+                      slips: _Slips | None = None) -> list[list[tuple[float, int]]]:
     """A burst counted by its period, cut at the gaps that are no whole number of its local
     period (the median of the gaps within +- `WINDOW_GAPS`: filled in, a train's gaps are
     mostly one period), within `OFF_GRID`: background events around a train that a period
-    of their own had tied to it."""
+    of their own had tied to it. `slips`: as `_tidy_one`'s."""
     if len(members) < 4:
         return [members]
-    t = np.array([m[0] for m in members])
+    t = slip_times(members) if slips is None else slips[0]
     gaps = np.diff(t)
     pad = np.full(WINDOW_GAPS, np.nan)
     windows = np.lib.stride_tricks.sliding_window_view(np.concatenate((pad, gaps, pad)),
@@ -516,8 +564,8 @@ def _split_off_period(members: list[tuple[float, int]], rules: PeriodRules,
     return [members[a:b] for a, b in itertools.pairwise(cut) if b > a]
 
 
-def _trim(members: list[tuple[float, int]], scores: np.ndarray, rules: PeriodRules,
-          ) -> list[tuple[float, int]]:
+def _trim(members: list[tuple[float, int]], scores: np.ndarray, rules: PeriodRules, *,
+          slips: _Slips | None = None) -> list[tuple[float, int]]:
     """`members` (sorted) from its first to its last *solid* slip (found, scoring at least
     `_edge_floor` of the burst's found slips), without the solid slips at either end that
     reach the rest of the train only across more than ``max_edge_missed_slips`` missed
@@ -526,8 +574,8 @@ def _trim(members: list[tuple[float, int]], scores: np.ndarray, rules: PeriodRul
     much weaker slips, and an event several empty slots before a train is background that
     happens to sit on its grid; background events before a strong train, chained to it by
     gaps of at most ``max_event_gap_ms`` and gated peaks or inferred slips between, are
-    both."""
-    c = slip_candidates(members)
+    both. `slips`: as `_tidy_one`'s."""
+    c = slip_candidates(members) if slips is None else slips[1]
     found = c >= 0
     if not found.any():
         return []
@@ -553,19 +601,34 @@ def _edge_floor(scores: np.ndarray, found: list[int] | np.ndarray) -> float:
     return EDGE_SCORE_FRACTION * median(scores[found]) if len(found) else -np.inf
 
 
-def _on_grid(members: list[tuple[float, int]], rules: PeriodRules,
-             ) -> tuple[list[tuple[float, int]], np.ndarray | None]:
+def _on_grid(members: list[tuple[float, int]], rules: PeriodRules, *,
+             memo: dict | None = None) -> tuple[list[tuple[float, int]], np.ndarray | None]:
     """`members` (sorted) without the found slips off the train's grid (`OFF_GRID`): an
     inner slip whose gaps to its neighbours are both no whole number of local periods
     while together they are one period (a click or a background peak inside the train);
-    and the local periods of their gaps (`local_periods`; None where not computed)."""
-    members = sorted(members)
+    and the local periods of their gaps (`local_periods`; None where not computed). `memo`:
+    `_local_periods`'."""
+    members, period, _ = _on_grid_slips(members, rules, memo=memo)
+    return members, period
+
+
+def _on_grid_slips(members: list[tuple[float, int]], rules: PeriodRules, *,
+                   memo: dict | None = None, slips: _Slips | None = None,
+                   ) -> tuple[list[tuple[float, int]], np.ndarray | None, _Slips]:
+    """`_on_grid`, and the times and candidates of the slips it returns; `slips`: those of
+    `members`, where known (then, where they are in order as `sorted` puts them, the list
+    is not sorted nor read again)."""
+    t, c = slips or (None, None)
+    if t is None or not _in_order(t, c):
+        members = sorted(members)
+        t, c = slip_times(members), slip_candidates(members)
+    else:
+        members = list(members)  # (a new list, as `sorted` gives)
     for _ in range(3):  # a removal can put a neighbour back on the grid; rarely more
         if len(members) < 3:
-            return members, None
-        t = np.array([m[0] for m in members])
+            return members, None, (t, c)
         gaps = np.diff(t)
-        period = local_periods(gaps, rules)
+        period = _local_periods(gaps, rules, memo)
         p = np.sqrt(period[:-1] * period[1:])  # at each inner member
         with np.errstate(invalid="ignore"):
             a, b = gaps[:-1] / p, gaps[1:] / p
@@ -573,19 +636,29 @@ def _on_grid(members: list[tuple[float, int]], rules: PeriodRules,
         # in one period's gap (a motion's speed ramps stretch the gaps of its first and last
         # slips to 1.5-2.5 local periods: no slip there is taken for a click)
         whole = np.abs(a + b - 1) <= rules.period_tolerance
-        found = np.array([m[1] >= 0 for m in members[1:-1]])
+        found = c[1:-1] >= 0
         drop = np.flatnonzero(found & off(a) & off(b) & whole & np.isfinite(p)) + 1
         if drop.size == 0:
-            return members, period
+            return members, period, (t, c)
         drop = drop[np.concatenate(([True], np.diff(drop) > 1))]  # not two neighbours at once
         gone = set(drop.tolist())
         members = [m for n, m in enumerate(members) if n not in gone]
-    return members, None
+        keep = np.ones(t.size, dtype=bool)
+        keep[drop] = False
+        t, c = t[keep], c[keep]
+    return members, None, (t, c)
+
+
+def _in_order(t: np.ndarray, c: np.ndarray) -> bool:
+    """Whether slips of times `t` and candidates `c` are in the order `sorted` gives their
+    (time, candidate) pairs (by time, then candidate; a NaN time: no)."""
+    dt = np.diff(t)
+    return bool(np.all((dt > 0) | ((dt == 0) & (np.diff(c) >= 0))))
 
 
 def _off_grid_runs(members: list[tuple[float, int]], times: np.ndarray, weak: np.ndarray,
                    scores: np.ndarray, rules: PeriodRules, *, period: np.ndarray | None = None,
-                   ) -> list[tuple[float, int]]:
+                   slips: _Slips | None = None) -> list[tuple[float, int]]:
     """`members` (sorted) with the slips that break an otherwise whole stretch of the grid
     re-filled: a stretch of two or three gaps whose first and last are no whole number of
     local periods (off by more than `OFF_GRID`), between gaps that are (within
@@ -600,10 +673,10 @@ def _off_grid_runs(members: list[tuple[float, int]], times: np.ndarray, weak: np
     train (whole gaps on both sides): at a motion's speed ramps, its ends, the gaps
     stretch to 1.5-2.5 local periods one after another, and a longer run of off gaps is a
     change of period, not a click. `period`: the local periods of the gaps where known
-    (`_on_grid`'s)."""
+    (`_on_grid`'s); `slips`: as `_tidy_one`'s."""
     if len(members) < 5:
         return members
-    t = slip_times(members)
+    t = slip_times(members) if slips is None else slips[0]
     gaps = np.diff(t)
     if period is None:
         period = local_periods(gaps, rules)
@@ -615,7 +688,8 @@ def _off_grid_runs(members: list[tuple[float, int]], times: np.ndarray, weak: np
     if np.count_nonzero(off[1:-1]) < 2:  # the commonest case: no stretch to look at
         return members
     cum = np.concatenate(([0.0], np.cumsum(gaps)))
-    found_cum = np.concatenate(([0], np.cumsum(slip_candidates(members) >= 0)))
+    found_cum = np.concatenate(([0], np.cumsum(
+        (slip_candidates(members) if slips is None else slips[1]) >= 0)))
     spans: list[tuple[int, int, int]] = []  # (first gap, last gap + 1, whole periods)
     for size in (2, 3):  # every stretch of that many gaps at once
         a = np.arange(1, gaps.size - size)
@@ -655,7 +729,7 @@ RAMP_GAPS = 2.5
 
 
 def _off_grid_ends(members: list[tuple[float, int]], weak_s: np.ndarray, rules: PeriodRules,
-                   ) -> list[tuple[float, int]]:
+                   *, slips: _Slips | None = None) -> list[tuple[float, int]]:
     """`members` (sorted) without a short end group (two to `WINDOW_GAPS` slips, no more
     than `RAMP_GAPS` periods apart) that reaches the train only across an empty gap of more
     than `RAMP_GAPS` periods that is no whole number of them (by more than `OFF_GRID`), the
@@ -671,12 +745,11 @@ def _off_grid_ends(members: list[tuple[float, int]], weak_s: np.ndarray, rules: 
     ``2``: two of the recording's peaks 4.55 and 4.6 periods before the train's first).
     A lone slip beyond such a gap may be a motion's last, the knee slowing to a stop (3.8
     periods after the train in `eval_detect.py`'s 6 dB session at age 22): it is left to
-    `_trim`."""
+    `_trim`. `slips`: as `_tidy_one`'s."""
     n = len(members)
     if n < 2 * WINDOW_GAPS + 2:
         return members
-    t = slip_times(members)
-    c = slip_candidates(members)
+    t, c = slips or (slip_times(members), slip_candidates(members))
     gaps = np.diff(t)
     p_est = median(gaps)
     lo, hi = 0, n
@@ -745,8 +818,12 @@ def _period_weight(t: list[float] | np.ndarray, period: float) -> float:
     ts = np.asarray(t, dtype=float)
     if ts.size < 2 or not np.isfinite(period) or period <= 0:
         return 0.0
-    n = _slot_numbers(np.diff(ts) / period)
-    return float(np.sum((n - n.mean()) ** 2))
+    n = _listed_slots(np.diff(ts).tolist(), period)
+    if n is None:  # (a gap not finite)
+        n = _slot_numbers(np.diff(ts) / period)
+        return float(np.sum((n - n.mean()) ** 2))
+    # (integers: their mean exact, as numpy's; the sum of squares numpy's own)
+    return float(np.sum((np.array(n, dtype=float) - sum(n) / len(n)) ** 2))
 
 
 def _fitted_grid(t: np.ndarray, weak_s: np.ndarray, rules: PeriodRules, *,
@@ -776,39 +853,87 @@ def _fitted_grid(t: np.ndarray, weak_s: np.ndarray, rules: PeriodRules, *,
         gaps, tolerance=rules.period_tolerance, max_multiple=rules.max_missed + 1,
         min_fraction=rules.min_periodic_fraction, min_period_s=rules.min_period_s)
     fit = (p, ts[0], ts[-1], np.nan) if ts.size else (p, np.nan, np.nan, np.nan)
+    listed = gaps.tolist()
     for _ in range(2):  # the period, then at most one octave below
         if not np.isfinite(p):
             return np.nan, np.nan, np.nan, np.nan
-        q = p
-        for _ in range(2):  # numbered on p, then on the period of the stretches if split
-            r = gaps / q
-            n = _slot_numbers(r)
-            # a gap that is no whole number of periods (by more than `OFF_GRID`) leaves the
-            # phase across it open: the stretches on either side share the period only
-            seg = np.concatenate(([0], np.cumsum((np.rint(r) < 1)
-                                                 | (np.abs(r - np.rint(r)) > OFF_GRID))))
-            if seg[-1] == 0 or n[-1] < 2:
-                break
-            phase, end, q, half = _piecewise_grid(ts, n, seg)
-            if not np.isfinite(q):
+        whole = _whole_slots(listed, p)
+        if whole is not None:  # the usual case: one stretch, every gap whole (in floats)
+            if whole[-1] < 2:
                 return fit
-        if n[-1] < 2:
-            return fit
-        if seg[-1] == 0:
-            dn = n - n.mean()  # the least-squares line of time over n
-            slope = float(dn @ (ts - ts.mean()) / (dn @ dn))
-            phase = float(ts.mean() - slope * n.mean())
-            end = phase + slope * n[-1]
-            half = phase + (np.arange(n[-1]) + 0.5) * slope  # the slots half-way
+            n_mean = sum(whole) / len(whole)  # (integers: numpy's mean to the bit)
+            dn = np.array(whole, dtype=float) - n_mean  # the least-squares line of time over n
+            t_mean = np.add.reduce(ts) / ts.size
+            slope = float(dn @ (ts - t_mean) / (dn @ dn))
+            phase = float(t_mean - slope * n_mean)
+            end = phase + slope * whole[-1]
+            half = phase + (np.arange(whole[-1]) + 0.5) * slope  # the slots half-way
         else:
-            slope = q
+            q = p
+            for _ in range(2):  # numbered on p, then on the period of the stretches if split
+                r = gaps / q
+                n = _slot_numbers(r)
+                # a gap that is no whole number of periods (by more than `OFF_GRID`) leaves
+                # the phase across it open: the stretches on either side share the period
+                seg = np.concatenate(([0], np.cumsum((np.rint(r) < 1)
+                                                     | (np.abs(r - np.rint(r)) > OFF_GRID))))
+                if seg[-1] == 0 or n[-1] < 2:
+                    break
+                phase, end, q, half = _piecewise_grid(ts, n, seg)
+                if not np.isfinite(q):
+                    return fit
+            if n[-1] < 2:
+                return fit
+            if seg[-1] == 0:
+                dn = n - n.mean()
+                slope = float(dn @ (ts - ts.mean()) / (dn @ dn))
+                phase = float(ts.mean() - slope * n.mean())
+                end = phase + slope * n[-1]
+                half = phase + (np.arange(n[-1]) + 0.5) * slope
+            else:
+                slope = q
         w = min(rules.slot_tolerance_s, rules.period_tolerance * slope / 2)
-        share = float(np.mean(_held(weak_s, half, w))) if weak_s.size and half.size else 0.0
+        share = (float(np.count_nonzero(_held(weak_s, half, w)) / half.size)
+                 if weak_s.size and half.size else 0.0)
         fit = (float(slope), float(phase), float(end), share)
         if share < rules.min_found_fraction or slope / 2 < rules.min_period_s:
             return fit
         p = slope / 2
     return float(p), fit[1], fit[2], np.nan
+
+
+def _listed_slots(gaps: list[float], period: float) -> list[int] | None:
+    """`_slot_numbers` of `gaps` (s) in `period`s, as ints (None where a ratio is not
+    finite)."""
+    out = [0]
+    n = 0
+    try:
+        for g in gaps:
+            n += max(round(g / period), 1)
+            out.append(n)
+    except (ArithmeticError, ValueError):
+        return None
+    return out
+
+
+def _whole_slots(gaps: list[float], period: float) -> list[int] | None:
+    """`_slot_numbers` of `gaps` (s) in `period`s, as ints, where every gap is a whole number
+    of them (rounded at least 1, within `OFF_GRID`: no stretch of `_fitted_grid` ends
+    there); else None (also where a ratio is not finite). In floats, as numpy rounds (half
+    to even) and subtracts."""
+    out = [0]
+    n = 0
+    try:
+        for g in gaps:
+            r = g / period
+            k = round(r)
+            if k < 1 or abs(r - k) > OFF_GRID:
+                return None
+            n += k
+            out.append(n)
+    except (ArithmeticError, ValueError):  # a zero period, a NaN or infinite ratio
+        return None
+    return out
 
 
 def _slot_numbers(ratios: np.ndarray) -> np.ndarray:
@@ -1005,17 +1130,18 @@ def _sparse_beside(bursts: list[list[tuple[float, int]]], counted: list[str],
 
 
 def _bursts_of_run(idx: np.ndarray, times: np.ndarray, weak: np.ndarray, scores: np.ndarray,
-                   rules: PeriodRules) -> list[tuple[list[tuple[float, int]], bool]]:
+                   rules: PeriodRules, *, memo: dict | None = None,
+                   ) -> list[tuple[list[tuple[float, int]], bool]]:
     """The bursts of one run of events: the whole run when it is regular, else its pieces
-    between gaps that are no multiple of the local period."""
+    between gaps that are no multiple of the local period. `memo`: `_local_periods`'."""
     rt = times[idx]
     gaps = np.diff(rt)
-    period = local_periods(gaps, rules)
+    period = _local_periods(gaps, rules, memo)
     with np.errstate(invalid="ignore"):
         ratio = gaps / period
-    k = np.rint(np.nan_to_num(ratio, nan=0.0)).astype(int)
-    fits = (k >= 1) & (k <= rules.max_missed + 1) & (np.abs(np.nan_to_num(ratio) - k)
-                                                    <= rules.period_tolerance)
+    ratio = np.nan_to_num(ratio, nan=0.0)
+    k = np.rint(ratio).astype(int)
+    fits = (k >= 1) & (k <= rules.max_missed + 1) & (np.abs(ratio - k) <= rules.period_tolerance)
     if irregularity(rt) <= rules.max_irregularity:  # the regular run of the clean case
         members = _burst(rt, idx, k, fits, times, weak, scores, rules, regular=True)
         return [members] if members[0] else []
@@ -1328,15 +1454,19 @@ def _stretch_slips(stretches: list[list[tuple[float, float, float]]], times: np.
             idx, t, local = idx[keep], t[keep], local[keep]
         if idx.size < rules.min_events:
             continue
+        ratio = (t[1:] - t[:-1]) / (0.5 * (local[:-1] + local[1:]))
+        k = np.rint(ratio)
+        # only a gap of whole periods holds missed slips (others are left as they are)
+        missed = np.flatnonzero((k >= 2) & (k <= rules.max_missed + 1)
+                                & (np.abs(ratio - k) <= rules.period_tolerance))
+        found = list(zip(t.tolist(), idx.tolist(), strict=True))
         members: list[tuple[float, int]] = []
-        for n in range(idx.size - 1):
-            members.append((float(t[n]), int(idx[n])))
-            ratio = (t[n + 1] - t[n]) / (0.5 * (local[n] + local[n + 1]))
-            k = round(ratio)
-            # only a gap of whole periods holds missed slips (others are left as they are)
-            if 2 <= k <= rules.max_missed + 1 and abs(ratio - k) <= rules.period_tolerance:
-                members += _fill(t[n], t[n + 1], k, times, weak, scores, rules)
-        members.append((float(t[-1]), int(idx[-1])))
+        start = 0
+        for n in missed.tolist():  # (the fills from numpy floats, as the slips were)
+            members += found[start:n + 1]
+            members += _fill(t[n], t[n + 1], int(k[n]), times, weak, scores, rules)
+            start = n + 1
+        members += found[start:]
         found = sum(1 for _, c in members if c >= 0)
         if found < rules.min_found_fraction * len(members):
             continue
@@ -1487,12 +1617,19 @@ def _gated_period(t: np.ndarray, prev: float, rules: PeriodRules) -> float:
 def _share_at(t: np.ndarray, lag: float, rules: PeriodRules) -> tuple[float, float]:
     """(the median of the lags near `lag`, the share of the events of a frame, times `t`,
     that could show a successor that `lag` later and do, among their next 8)."""
+    # (`_shares` of the one lag, its floats as there, in half its numpy calls: 26 calls
+    # per 60 s, on the frames `_anchored_stretches` walks)
     lags = _next_lags(t)
-    share, hit, n_eligible = _shares(t, lags, np.array([lag]), rules)
-    if n_eligible[0] < rules.periodicity_min_events // 2:
+    tol = np.minimum(rules.slot_tolerance_s, rules.period_tolerance * lag)
+    hit = np.abs(lags - lag) <= tol
+    eligible = t <= t[-1] - lag + tol
+    n_eligible = int(np.count_nonzero(eligible))
+    if n_eligible < rules.periodicity_min_events // 2:
         return lag, 0.0
-    near = lags[hit[0]]
-    return median(near) if near.size else lag, float(share[0])
+    seen = (hit.view(np.uint64)[:, 0] != 0) & eligible  # (an event's 8 hits: 8 bytes)
+    near = lags[hit]
+    return (median(near) if near.size else lag,
+            float(np.count_nonzero(seen) / max(n_eligible, 1)))
 
 
 def _beyond_chance(t: np.ndarray, period: float, share: float, rules: PeriodRules, *,
