@@ -857,17 +857,11 @@ def _fitted_grid(t: np.ndarray, weak_s: np.ndarray, rules: PeriodRules, *,
     for _ in range(2):  # the period, then at most one octave below
         if not np.isfinite(p):
             return np.nan, np.nan, np.nan, np.nan
-        whole = _whole_slots(listed, p)
+        whole = _listed_slots(listed, p, whole=True)
         if whole is not None:  # the usual case: one stretch, every gap whole (in floats)
             if whole[-1] < 2:
                 return fit
-            n_mean = sum(whole) / len(whole)  # (integers: numpy's mean to the bit)
-            dn = np.array(whole, dtype=float) - n_mean  # the least-squares line of time over n
-            t_mean = np.add.reduce(ts) / ts.size
-            slope = float(dn @ (ts - t_mean) / (dn @ dn))
-            phase = float(t_mean - slope * n_mean)
-            end = phase + slope * whole[-1]
-            half = phase + (np.arange(whole[-1]) + 0.5) * slope  # the slots half-way
+            slope, phase, end, half = _line_grid(ts, np.array(whole, dtype=float))
         else:
             q = p
             for _ in range(2):  # numbered on p, then on the period of the stretches if split
@@ -885,16 +879,11 @@ def _fitted_grid(t: np.ndarray, weak_s: np.ndarray, rules: PeriodRules, *,
             if n[-1] < 2:
                 return fit
             if seg[-1] == 0:
-                dn = n - n.mean()
-                slope = float(dn @ (ts - ts.mean()) / (dn @ dn))
-                phase = float(ts.mean() - slope * n.mean())
-                end = phase + slope * n[-1]
-                half = phase + (np.arange(n[-1]) + 0.5) * slope
+                slope, phase, end, half = _line_grid(ts, n)
             else:
                 slope = q
         w = min(rules.slot_tolerance_s, rules.period_tolerance * slope / 2)
-        share = (float(np.count_nonzero(_held(weak_s, half, w)) / half.size)
-                 if weak_s.size and half.size else 0.0)
+        share = float(np.count_nonzero(_held(weak_s, half, w)) / half.size) if half.size else 0.0
         fit = (float(slope), float(phase), float(end), share)
         if share < rules.min_found_fraction or slope / 2 < rules.min_period_s:
             return fit
@@ -902,38 +891,37 @@ def _fitted_grid(t: np.ndarray, weak_s: np.ndarray, rules: PeriodRules, *,
     return float(p), fit[1], fit[2], np.nan
 
 
-def _listed_slots(gaps: list[float], period: float) -> list[int] | None:
-    """`_slot_numbers` of `gaps` (s) in `period`s, as ints (None where a ratio is not
-    finite)."""
-    out = [0]
-    n = 0
-    try:
-        for g in gaps:
-            n += max(round(g / period), 1)
-            out.append(n)
-    except (ArithmeticError, ValueError):
-        return None
-    return out
-
-
-def _whole_slots(gaps: list[float], period: float) -> list[int] | None:
-    """`_slot_numbers` of `gaps` (s) in `period`s, as ints, where every gap is a whole number
-    of them (rounded at least 1, within `OFF_GRID`: no stretch of `_fitted_grid` ends
-    there); else None (also where a ratio is not finite). In floats, as numpy rounds (half
-    to even) and subtracts."""
+def _listed_slots(gaps: list[float], period: float, *, whole: bool = False
+                  ) -> list[int] | None:
+    """`_slot_numbers` of `gaps` (s) in `period`s, as ints; None where a ratio is not
+    finite. `whole`: only where every gap is a whole number of them (rounded at least 1,
+    within `OFF_GRID`: no stretch of `_fitted_grid` ends there), else None. In floats, as
+    numpy rounds (half to even) and subtracts."""
     out = [0]
     n = 0
     try:
         for g in gaps:
             r = g / period
             k = round(r)
-            if k < 1 or abs(r - k) > OFF_GRID:
+            if whole and (k < 1 or abs(r - k) > OFF_GRID):
                 return None
-            n += k
+            n += max(k, 1)
             out.append(n)
     except (ArithmeticError, ValueError):  # a zero period, a NaN or infinite ratio
         return None
     return out
+
+
+def _line_grid(ts: np.ndarray, n: np.ndarray) -> tuple[float, float, float, np.ndarray]:
+    """(period, phase, end, half-way slots) of the least-squares line of the found slips'
+    times `ts` over their slot numbers `n` (floats of whole numbers, ``n[-1]`` >= 2): one
+    phase for the whole stretch. The means as numpy's (`np.add.reduce` over the size)."""
+    n_mean = np.add.reduce(n) / n.size
+    t_mean = np.add.reduce(ts) / ts.size
+    dn = n - n_mean
+    slope = float(dn @ (ts - t_mean) / (dn @ dn))
+    phase = float(t_mean - slope * n_mean)
+    return slope, phase, phase + slope * n[-1], phase + (np.arange(n[-1]) + 0.5) * slope
 
 
 def _slot_numbers(ratios: np.ndarray) -> np.ndarray:
@@ -943,8 +931,10 @@ def _slot_numbers(ratios: np.ndarray) -> np.ndarray:
 
 
 def _held(weak_s: np.ndarray, slots: np.ndarray, w: float) -> np.ndarray:
-    """Per slot time of `slots`, whether a gated candidate (times `weak_s`, sorted, not
-    empty) lies within `w` of it."""
+    """Per slot time of `slots`, whether a gated candidate (times `weak_s`, sorted) lies
+    within `w` of it."""
+    if weak_s.size == 0:
+        return np.zeros(np.shape(slots), dtype=bool)
     j = np.searchsorted(weak_s, slots - w)
     return (j < weak_s.size) & (weak_s[np.minimum(j, weak_s.size - 1)] <= slots + w)
 
@@ -1120,9 +1110,8 @@ def _sparse_beside(bursts: list[list[tuple[float, int]]], counted: list[str],
             slots = np.concatenate([t[i] + gaps[i] * np.arange(1, k[i]) / k[i]
                                     for i in range(gaps.size)])
             w = min(rules.slot_tolerance_s, rules.period_tolerance * p)
-            held = _held(weak_s, slots, w) if weak_s.size else np.zeros(slots.size, bool)
-            seen = held | ~(_held(weak_s, slots, rules.min_period_s) if weak_s.size
-                            else np.zeros(slots.size, bool))
+            held = _held(weak_s, slots, w)
+            seen = held | ~_held(weak_s, slots, rules.min_period_s)
             if np.sum(held) < rules.min_found_fraction * np.sum(seen):
                 out[n] = True
                 break
