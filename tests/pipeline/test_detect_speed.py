@@ -500,3 +500,200 @@ def test_period_weight_equals_what_it_replaces(seed):
                     got = periodic._period_weight(times, period)
                     want = _period_weight_before(times, period)
                 assert np.float64(got).tobytes() == np.float64(want).tobytes()
+
+
+def _lag_shares_plain(t, rules):
+    """`periodic._lag_shares` as it was (one frame: every candidate against every lag)."""
+    n = t.size
+    lags = periodic._next_lags(t)
+    limit = rules.periodicity_window_s / 2
+    cand = lags[(lags >= rules.min_period_s) & (lags <= limit)]
+    step = 0.25 * rules.slot_tolerance_s
+    cand = np.sort(np.rint(cand / step))
+    if cand.size == 0:
+        return cand, cand, lags, np.zeros((0, n, 8), dtype=bool)
+    cand = cand[np.concatenate(([True], cand[1:] != cand[:-1]))] * step
+    tol = np.minimum(rules.slot_tolerance_s, rules.period_tolerance * cand)
+    hit = lags - cand[:, None, None]
+    hit = np.abs(hit, out=hit) <= tol[:, None, None]
+    eligible = t <= (t[-1] - cand + tol)[:, None]
+    n_eligible = np.add.reduce(eligible, axis=1)
+    share = (np.add.reduce((hit.view(np.uint64)[:, :, 0] != 0) & eligible, axis=1)
+             / np.maximum(n_eligible, 1))
+    share[n_eligible < rules.periodicity_min_events // 2] = 0.0
+    return cand, share, lags, hit
+
+
+def _frame_period_plain(t, rules, *, gated):
+    """`periodic._frame_period` (`gated`: `_gated_frame_period`) as it was, one frame."""
+    cand, share, lags, hit = _lag_shares_plain(t, rules)
+    if cand.size == 0:
+        return float("nan"), 0.0
+    if gated:
+        ok = np.flatnonzero(share >= rules.periodicity_min_fraction)
+        j = int(ok[0]) if ok.size else int(np.argmax(share))
+    else:
+        best = float(share[int(np.argmax(share))])
+        j = int(np.flatnonzero(share >= best - periodic.OCTAVE_SLACK)[0])
+    lag = lags[hit[j]]
+    return periodic.median(lag) if lag.size else float(cand[j]), float(share[j])
+
+
+def _peak_stream(rng):
+    """Gated peak times of a stream: trains (jittered, drifting, slips missed, echoes 0.3
+    periods on), background of any density, on a 2 kHz or 20 kHz grid (ties, lags on the
+    tolerance's grid) or not, anywhere in an hour."""
+    start = rng.uniform(0, 3600)
+    parts = [start + rng.uniform(0, 3, int(rng.choice([0, 5, 40, 300])))]
+    for _ in range(int(rng.integers(0, 4))):
+        period = rng.uniform(0.003, 0.06)
+        n = int(rng.integers(2, 120))
+        train = start + rng.uniform(0, 2) + np.cumsum(
+            period * np.exp(np.cumsum(rng.normal(0, 0.01, n))) * (1 + rng.normal(0, 0.02, n)))
+        train = train[rng.random(n) > rng.uniform(0, 0.6)]
+        echo = train[rng.random(train.size) < 0.2] + 0.3 * period
+        parts += [train, echo]
+    grid = rng.choice([0, 2000, 20_000])
+    t = np.sort(np.concatenate(parts))
+    return np.round(t * grid) / grid if grid else t
+
+
+def _rules_variants(rules):
+    return [rules, periodic.PeriodRules(**{**rules.__dict__, "min_period_s": 0.0,
+                                           "periodicity_min_events": 0}),
+            periodic.PeriodRules(**{**rules.__dict__, "slot_tolerance_s": 0.0005,
+                                    "period_tolerance": 0.05, "periodicity_window_s": 0.1,
+                                    "periodicity_min_fraction": 0.3})]
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_frame_periods_equal_one_frame_at_a_time(seed, monkeypatch):
+    """`_frame_periods` of many frames at once (only the lags near each candidate
+    compared) equals the old one-frame search of each, gated or not: frames of a stream as
+    the periodicity and the walks take them (half overlapping, an anchor's edge), empty,
+    of one peak, random bounds, a few frames at a time or one."""
+    rng = np.random.default_rng(seed)
+    base = _period_rules(_resolve(["envelope", "matched"][seed % 2], {}))
+    as_bytes = lambda pairs: [np.float64(x).tobytes() for p in pairs for x in p]  # noqa: E731
+    for _ in range(6):
+        t = _peak_stream(rng)
+        for rules in _rules_variants(base):
+            win = rules.periodicity_window_s
+            starts = np.arange(t[0], t[-1], win / 2) if t.size else np.empty(0)
+            lo = np.searchsorted(t, starts)
+            hi = np.searchsorted(t, starts + win)
+            extra = rng.integers(0, t.size + 1, (2, 20))
+            lo, hi = (np.concatenate((lo, extra.min(axis=0), [0, t.size, 0], lo[:3] + 1)),
+                      np.concatenate((hi, extra.max(axis=0), [0, t.size, min(1, t.size)],
+                                      lo[:3])))  # (the last: bounds reversed, empty)
+            for gated in (True, False):
+                want = [_frame_period_plain(t[a:b], rules, gated=gated)
+                        for a, b in zip(lo.tolist(), hi.tolist(), strict=True)]
+                got = periodic._frame_periods(t, lo, hi, rules, gated=gated)
+                assert as_bytes(got) == as_bytes(want)
+                assert all(type(x) is float for p in got for x in p)
+                with monkeypatch.context() as m:
+                    m.setattr(periodic, "LAGS_AT_ONCE", int(rng.choice([1, 500])))
+                    assert as_bytes(periodic._frame_periods(t, lo, hi, rules,
+                                                            gated=gated)) == as_bytes(want)
+
+
+def _gated_period_plain(t, prev, rules):
+    """`periodic._gated_period` as it was (the lag search made there)."""
+    if not prev > 0:
+        period, share = _frame_period_plain(t, rules, gated=True)
+        n_lags = None
+    else:
+        period, share = periodic._share_at(t, prev, rules)
+        n_lags = 1.0
+    if share < rules.periodicity_min_fraction or not periodic._beyond_chance(
+            t, period, share, rules, n_lags=n_lags):
+        return float("nan")
+    return period
+
+
+def _anchored_stretches_plain(gated_s, rules, anchors):
+    """`periodic._anchored_stretches` as it was (each lag search where the walk needs it)."""
+    win = rules.periodicity_window_s
+    hop = win / 2
+    if gated_s.size < rules.periodicity_min_events or not anchors:
+        return []
+    starts = np.arange(gated_s[0], gated_s[-1], hop)
+    n_gated = (np.searchsorted(gated_s, starts + win) - np.searchsorted(gated_s, starts))
+    lo_a = np.sort(np.array([a for a, _ in anchors]))
+    hi_a = np.sort(np.array([b for _, b in anchors]))
+    overlap = (np.searchsorted(lo_a, starts + win, side="right")
+               - np.searchsorted(hi_a, starts, side="left")) > 0
+    enough = n_gated >= rules.periodicity_min_events // 2
+    taken, failed, out = set(), set(), []
+    for a, b in sorted(anchors):
+        first = int(np.searchsorted(starts, b, side="right"))
+        last = int(np.searchsorted(starts + win, a, side="left")) - 1
+        for n0, step, edge in ((first, 1, b), (last, -1, a)):
+            if (not (0 <= n0 < starts.size) or overlap[n0] or n0 in taken
+                    or (n0, step, edge) in failed):
+                continue
+            frames = []
+            i, j = np.searchsorted(gated_s, sorted((edge, edge - step * win)))
+            p, share = _frame_period_plain(gated_s[i:j], rules, gated=True)
+            n, prev, misses = n0, p if share >= rules.periodicity_min_fraction else np.nan, 0
+            while 0 <= n < starts.size and not overlap[n] and n not in taken:
+                i, j = np.searchsorted(gated_s, [starts[n], starts[n] + win])
+                p = _gated_period_plain(gated_s[i:j], prev, rules) if enough[n] else np.nan
+                if not frames and enough[n] and not p > 0 and prev > 0:
+                    p = _gated_period_plain(gated_s[i:j], np.nan, rules)
+                if p > 0:
+                    frames.append((float(starts[n]), float(starts[n] + win), p))
+                    taken.add(n)
+                    prev, misses = p, 0
+                elif not prev > 0 or misses:
+                    break
+                else:
+                    misses += 1
+                n += step
+            if not frames:
+                failed.add((n0, step, edge))
+                continue
+            out.append(frames[::step])
+    return out
+
+
+@pytest.mark.parametrize("seed", range(16))
+def test_anchored_stretches_with_the_searches_made_at_once_equal_what_they_replace(
+        seed, monkeypatch):
+    """`_anchored_stretches` (every lag search its walks may make made at once,
+    `_walk_searches`) equals its old form, which searched where the walk got to, and
+    searches nothing more on the way: streams of gated peaks with trains, anchors on them
+    ending inside a train or beyond it, nested, sharing an edge, at the stream's ends; the
+    walks take frames in some."""
+
+    def not_made(*args, **kwargs):
+        raise AssertionError("a lag search not made in advance")
+
+    monkeypatch.setattr(periodic, "_gated_frame_period", not_made)
+    rng = np.random.default_rng(seed)
+    base = _period_rules(_resolve(["envelope", "matched"][seed % 2], {}))
+    walked = 0
+    for _ in range(8):
+        t = _peak_stream(rng)
+        # a long train the walks can follow beyond the anchors on it
+        period = rng.uniform(0.005, 0.02)
+        train = rng.uniform(0, 3600) + np.cumsum(np.full(int(rng.integers(100, 600)), period)
+                                                  * (1 + rng.normal(0, 0.02)))
+        train = train[rng.random(train.size) > rng.uniform(0, 0.3)]
+        t = np.sort(np.concatenate((t, train, rng.uniform(train[0] - 1, train[-1] + 1,
+                                                          int(rng.integers(0, 100))))))
+        t = np.round(t * 2000) / 2000 if rng.random() < 0.5 else t
+        anchors = []
+        for _ in range(int(rng.integers(0, 6))):
+            a = float(rng.uniform(train[0] - 0.3, train[-1]) if rng.random() < 0.7
+                      else rng.uniform(t[0] - 0.3, t[-1]))
+            anchors.append((a, a + float(rng.choice([0.0, rng.uniform(0, 1)]))))
+        if anchors and rng.random() < 0.3:
+            a, b = anchors[0]
+            anchors += [(a, (a + b) / 2), ((a + b) / 2, b)]  # nested, an edge shared
+        for rules in _rules_variants(base)[::2]:
+            want = _anchored_stretches_plain(t, rules, anchors)
+            assert periodic._anchored_stretches(t, rules, anchors) == want
+            walked += sum(len(s) for s in want)
+    assert walked > 0

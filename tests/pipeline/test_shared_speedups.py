@@ -269,18 +269,19 @@ def _frames_of_peaks(seed):
 @pytest.mark.parametrize("seed", range(8))
 @pytest.mark.parametrize("method", ["envelope", "matched"])
 def test_lag_kernels_equal_what_they_replace(seed, method):
-    """`_next_lags`, `_lag_shares`, `_refined_lag` (through `_frame_period` and
-    `_gated_frame_period`) and `_share_at`, bit for bit against the code they replace."""
+    """`_next_lags`, `_frame_period` and `_gated_frame_period` (the lag search, now
+    `_frame_periods` of one frame) and `_share_at`, bit for bit against the code they
+    replace."""
     rules = _period_rules(_resolve(method, {}))
     for t in _frames_of_peaks(seed):
         assert np.array_equal(periodic._next_lags(t), _next_lags_loop(t), equal_nan=True)
-        got, want = periodic._lag_shares(t, rules), _lag_shares_before(t, rules)
-        for a, b in zip(got, want, strict=True):
-            assert a.dtype == b.dtype and a.tobytes() == b.tobytes()
+        want = _lag_shares_before(t, rules)
         cand, share = want[:2]
-        for j in range(cand.size):
-            assert periodic._refined_lag(j, *got) == _refined_lag_before(j, *want)
-        if cand.size:
+        if not cand.size:  # no lag to search: no period
+            for got in (periodic._frame_period(t, rules),
+                        periodic._gated_frame_period(t, rules)):
+                assert np.isnan(got[0]) and got[1] == 0.0
+        else:
             near = np.flatnonzero(share >= share.max() - periodic.OCTAVE_SLACK)[0]
             assert periodic._frame_period(t, rules) == _refined_lag_before(near, *want)
             ok = np.flatnonzero(share >= rules.periodicity_min_fraction)

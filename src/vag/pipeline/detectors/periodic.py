@@ -1268,13 +1268,7 @@ def _frame_period(t: np.ndarray, rules: PeriodRules) -> tuple[float, float]:
     an autocorrelation of the event train. Of lags explaining nearly as many events, the
     shortest is taken (2 P explains fewer: the slip after next must also be seen).
     """
-    cand, share, lags, hit = _lag_shares(t, rules)
-    if cand.size == 0:
-        return float("nan"), 0.0
-    j = int(np.argmax(share))
-    best = float(share[j])
-    near_best = np.flatnonzero(share >= best - OCTAVE_SLACK)
-    return _refined_lag(int(near_best[0]), cand, share, lags, hit)
+    return _frame_periods(t, np.array([0]), np.array([t.size]), rules, gated=False)[0]
 
 
 def _gated_frame_period(t: np.ndarray, rules: PeriodRules) -> tuple[float, float]:
@@ -1283,50 +1277,143 @@ def _gated_frame_period(t: np.ndarray, rules: PeriodRules) -> tuple[float, float
     share, this is the fundamental: the share of a long lag is taken over the frame's first
     peaks only, so in a patch the best is often a multiple (104 ms = 9 P at 11.6 ms with a
     share of 1.0 over 8 peaks, 0.8 for P over 16)."""
-    cand, share, lags, hit = _lag_shares(t, rules)
-    if cand.size == 0:
-        return float("nan"), 0.0
-    ok = np.flatnonzero(share >= rules.periodicity_min_fraction)
-    j = int(ok[0]) if ok.size else int(np.argmax(share))
-    return _refined_lag(j, cand, share, lags, hit)
+    return _frame_periods(t, np.array([0]), np.array([t.size]), rules, gated=True)[0]
 
 
-def _lag_shares(t: np.ndarray, rules: PeriodRules,
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(candidate lags, sorted; their shares of events with a successor that lag later;
-    the lags to the next 8 events per event; which of those hit each candidate)."""
-    # (a few dozen events per frame, hundreds of frames per stream: the cost is the number
-    # of numpy calls, so the ufuncs themselves, and np.unique as sort and compare)
-    n = t.size
-    lags = _next_lags(t)
+#: Lags searched at once by `_frame_periods` (bounded memory: each lag is compared with the
+#: candidates near it, at most 10, so ~5 MB per array of those comparisons).
+LAGS_AT_ONCE = 1 << 16
+
+
+def _frame_periods(t: np.ndarray, lo: np.ndarray, hi: np.ndarray, rules: PeriodRules, *,
+                   gated: bool) -> list[tuple[float, float]]:
+    """`_frame_period` (`gated`: `_gated_frame_period`) of each frame ``t[lo:hi]`` of the
+    sorted times `t`, for many frames at once and bit for bit as one frame alone.
+
+    A frame's search is a few dozen numpy calls on a few dozen peaks (~50 us, whatever its
+    size): the frames of a stream one after another in the same calls cost a fraction of
+    that each. As many frames at a time as hold at most `LAGS_AT_ONCE` lags (8 per peak;
+    at least one frame).
+    """
+    lo, hi = np.asarray(lo, dtype=np.int64), np.asarray(hi, dtype=np.int64)
+    n = np.maximum(hi - lo, 0)
+    lags = (8 * n).tolist()
+    out: list[tuple[float, float]] = []
+    a = 0
+    while a < n.size:
+        b, total = a + 1, lags[a]
+        while b < n.size and total + lags[b] <= LAGS_AT_ONCE:
+            total += lags[b]
+            b += 1
+        out += _some_frame_periods(t, lo[a:b], n[a:b], hi[a:b], rules, gated=gated)
+        a = b
+    return out
+
+
+def _some_frame_periods(t: np.ndarray, lo: np.ndarray, n: np.ndarray, hi: np.ndarray,
+                        rules: PeriodRules, *, gated: bool) -> list[tuple[float, float]]:
+    """`_frame_periods` of the frames ``t[lo:hi]`` (`n` peaks each) in one set of calls.
+
+    Every frame's steps are those of one frame alone, on arrays that hold the frames one
+    after another: the lags from each peak to the next 8 of its frame (NaN beyond its
+    last); its candidate lags (those within the periodicity's range, rounded to a quarter
+    of the slot tolerance, each once, in order); per candidate the share of the peaks that
+    could show a successor that much later (not too near the frame's end) and do (a lag
+    within the tolerance of it; 0 where too few could); the candidate chosen (`gated`: the
+    first shared by ``periodicity_min_fraction``, else the first of the best share; else
+    the first within `OCTAVE_SLACK` of the best) and the median of the lags that hit it.
+    A frame alone compares every candidate with every lag; here each candidate is compared
+    only with the lags near it (sorted, with a margin far above their rounding), where all
+    its hits are.
+    """
+    frames = n.size
+    out = [(float("nan"), 0.0)] * frames
+    first_row = np.cumsum(n) - n
+    frame = np.repeat(np.arange(frames), n)  # the frame of each row (peak)
+    if frame.size < 2:
+        return out  # (no lag)
+    pos = np.arange(frame.size) - first_row[frame] + lo[frame]  # the peak's index into t
+    ahead = pos[:, None] + np.arange(1, 9)
+    lags = t.take(ahead, mode="clip") - t[pos][:, None]
+    lags[ahead >= hi[frame][:, None]] = np.nan  # beyond the frame's last peak
+    flat = lags.ravel()
     limit = rules.periodicity_window_s / 2
-    cand = lags[(lags >= rules.min_period_s) & (lags <= limit)]  # (NaN is neither)
-    # lags within a quarter of the slot tolerance are one candidate (refined below)
     step = 0.25 * rules.slot_tolerance_s
-    cand = np.sort(np.rint(cand / step))
+    at = np.flatnonzero(~np.isnan(flat))  # (row 8 + lag) of every lag
+    v, v_frame = flat[at], frame[at >> 3]
+    inside = (v >= rules.min_period_s) & (v <= limit)
+    # the candidates, frame after frame, each lag rounded once (exact integers as keys)
+    span = int(limit / step) + 2  # more than any rounded lag
+    keys = np.sort(v_frame[inside] * span + np.rint(v[inside] / step).astype(np.int64))
+    keys = np.concatenate((keys[:1], keys[1:][keys[1:] != keys[:-1]]))
+    cf = keys // span
+    cand = (keys - cf * span).astype(float) * step
     if cand.size == 0:
-        return cand, cand, lags, np.zeros((0, n, 8), dtype=bool)
-    cand = cand[np.concatenate(([True], cand[1:] != cand[:-1]))] * step
-    share, hit, n_eligible = _shares(t, lags, cand, rules)
-    share[n_eligible < rules.periodicity_min_events // 2] = 0.0
-    return cand, share, lags, hit
-
-
-def _shares(t: np.ndarray, lags: np.ndarray, cand: np.ndarray, rules: PeriodRules
-            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per candidate lag of `cand` [shape=(k,)]: the share of the events of a frame (times
-    `t`, their next 8 `lags`) that could show a successor that lag later and do; which of
-    the lags hit it [shape=(k, n, 8)]; how many events could (an event near the frame's end
-    cannot show its successor)."""
+        return out
     tol = np.minimum(rules.slot_tolerance_s, rules.period_tolerance * cand)
-    hit = lags - cand[:, None, None]
-    hit = np.abs(hit, out=hit) <= tol[:, None, None]
-    eligible = t <= (t[-1] - cand + tol)[:, None]
-    n_eligible = np.add.reduce(eligible, axis=1)
-    # (an event's 8 hits are 8 bytes: any of them is the uint64 of them nonzero)
-    share = (np.add.reduce((hit.view(np.uint64)[:, :, 0] != 0) & eligible, axis=1)
+    # every lag near a candidate: the lags sorted by frame and value (one key, its rounding
+    # far below `margin`), a candidate's from those within its tolerance and the margin
+    margin = 1e-9
+    offset = 2 * (limit + rules.slot_tolerance_s) + 1.0
+    key = v + v_frame * offset
+    order = np.argsort(key)
+    key = key[order]
+    a = np.searchsorted(key, (cand - tol - margin) + cf * offset, side="left")
+    b = np.searchsorted(key, (cand + tol + margin) + cf * offset, side="right")
+    pair = np.repeat(np.arange(cand.size), b - a)
+    near = order[np.arange(pair.size) - np.repeat(np.cumsum(b - a) - b, b - a)]
+    c_near, t_near = cand[pair], tol[pair]
+    hit = np.abs(v[near] - c_near) <= t_near  # the test itself, as on every lag
+    # a peak counts once: at its first lag that hits (its lags increase, so those that hit
+    # a candidate are consecutive)
+    cell = at[near]
+    before = np.where(cell & 7, flat[cell - 1], np.nan)
+    fresh = hit & ~(np.abs(before - c_near) <= t_near)
+    row = cell >> 3
+    # peaks that could show a successor: sorted, those up to the frame's end less the lag
+    # (`t` is sorted: counted by `searchsorted`, as the comparison with each)
+    end = t[hi[cf] - 1] - cand + tol
+    eligible = t[pos[row]] <= end[pair]
+    lo_c = lo[cf]
+    n_eligible = np.minimum(np.maximum(np.searchsorted(t, end, side="right"), lo_c),
+                            hi[cf]) - lo_c
+    share = (np.bincount(pair[fresh & eligible], minlength=cand.size)
              / np.maximum(n_eligible, 1))
-    return share, hit, n_eligible
+    share[n_eligible < rules.periodicity_min_events // 2] = 0.0
+    # the candidate chosen in each frame that has any: the first index of a condition per
+    # frame as the least index where it holds (`cand.size` where nowhere)
+    k = np.bincount(cf, minlength=frames)
+    measured = np.flatnonzero(k)
+    seg = (np.cumsum(k) - k)[measured]
+    index = np.arange(cand.size)
+    best = np.repeat(np.maximum.reduceat(share, seg), k[measured])
+
+    def first(where: np.ndarray) -> np.ndarray:
+        return np.minimum.reduceat(np.where(where, index, cand.size), seg)
+
+    if gated:
+        j = first(share >= rules.periodicity_min_fraction)
+        j = np.where(j < cand.size, j, first(share == best))  # (no NaN: argmax's)
+    else:
+        j = first(share >= best - OCTAVE_SLACK)
+    # the median of the lags that hit each chosen candidate, as `bursts.median` takes it:
+    # the middle one, or the mean of the middle two summed from 0.0
+    chosen = np.zeros(cand.size, dtype=bool)
+    chosen[j] = True
+    on = hit & chosen[pair]
+    values, of = v[near[on]], cf[pair[on]]
+    values = values[np.lexsort((values, of))]
+    count = np.bincount(of, minlength=frames)[measured]
+    period = cand[j]
+    if values.size:  # (a frame with none keeps its candidate)
+        mid = np.cumsum(count) - count + count // 2
+        upper = values.take(mid, mode="clip")
+        lower = values.take(np.maximum(mid - 1, 0), mode="clip")
+        refined = np.where(count % 2, 0.0 + upper, (0.0 + lower + upper) / 2)
+        period = np.where(count > 0, refined, period)
+    for f, p, s in zip(measured.tolist(), period.tolist(), share[j].tolist(), strict=True):
+        out[f] = (p, s)
+    return out
 
 
 def _next_lags(t: np.ndarray) -> np.ndarray:
@@ -1339,13 +1426,6 @@ def _next_lags(t: np.ndarray) -> np.ndarray:
     # row i: padded[i + 1:i + 9] (a strided view; `sliding_window_view` costs 3x the rest)
     return np.ndarray((n, 8), buffer=padded, offset=padded.itemsize,
                       strides=(padded.itemsize, padded.itemsize)) - t[:, None]
-
-
-def _refined_lag(j: int, cand: np.ndarray, share: np.ndarray, lags: np.ndarray,
-                 hit: np.ndarray) -> tuple[float, float]:
-    """(the median of the lags that hit candidate `j`, its share)."""
-    lag = lags[hit[j]]
-    return median(lag) if lag.size else float(cand[j]), float(share[j])
 
 
 def _periodicity_bursts(times: np.ndarray, seeds: np.ndarray, weak: np.ndarray,
@@ -1378,10 +1458,10 @@ def _periodicity_bursts(times: np.ndarray, seeds: np.ndarray, weak: np.ndarray,
         a = starts[n:n + 4096, None]
         inside[n:n + 4096] = np.any((span_lo <= a) & (span_hi >= a + win), axis=1)
     busy = (hi - lo >= rules.periodicity_min_events) & ~inside
-    for a, i, j in zip(starts[busy], lo[busy], hi[busy], strict=True):
-        period, share = _frame_period(wt[i:j], rules)
+    measured = _frame_periods(wt, lo[busy], hi[busy], rules, gated=False)
+    for a, (period, share) in zip(starts[busy].tolist(), measured, strict=True):
         if share >= rules.periodicity_min_fraction:
-            frames.append((float(a), float(a + win), period))
+            frames.append((a, a + win, period))
     stretches = _stretches(frames, rules)
     out = _stretch_slips(stretches, times, seeds, weak, scores, rules)
     # a friction patch's slips (half as strong) score 4-5 sds: too few pass the periodicity
@@ -1539,60 +1619,104 @@ def _anchored_stretches(gated_s: np.ndarray, rules: PeriodRules,
     if gated_s.size < rules.periodicity_min_events or not anchors:
         return []
     starts = np.arange(gated_s[0], gated_s[-1], hop)
-    n_gated = (np.searchsorted(gated_s, starts + win) - np.searchsorted(gated_s, starts))
+    f_lo, f_hi = np.searchsorted(gated_s, starts), np.searchsorted(gated_s, starts + win)
     lo_a = np.sort(np.array([a for a, _ in anchors]))
     hi_a = np.sort(np.array([b for _, b in anchors]))
     # a frame overlaps an anchor when some anchor starts before its end and ends after its
     # start (anchors may nest: counted with both sorted ends)
     overlap = (np.searchsorted(lo_a, starts + win, side="right")
                - np.searchsorted(hi_a, starts, side="left")) > 0
-    enough = n_gated >= rules.periodicity_min_events // 2
+    enough = f_hi - f_lo >= rules.periodicity_min_events // 2
+    walks = [(n0, step, edge) for a, b in sorted(anchors)
+             for n0, step, edge in ((int(np.searchsorted(starts, b, side="right")), 1, b),
+                                    (int(np.searchsorted(starts + win, a, side="left")) - 1,
+                                     -1, a))]
+    searched = _walk_searches(gated_s, walks, f_lo, f_hi, enough & ~overlap, overlap, win,
+                              rules)
+
+    def search(i: int, j: int) -> tuple[float, float]:
+        got = searched.get((i, j))
+        return _gated_frame_period(gated_s[i:j], rules) if got is None else got
+
     taken: set[int] = set()
     # walks that found nothing, by (first frame, direction, edge): nested bursts share an
     # edge, and a walk that took no frame leaves `taken` as it was, so it would again
     failed: set[tuple[int, int, float]] = set()
     out: list[list[tuple[float, float, float]]] = []
-    for a, b in sorted(anchors):
-        first = int(np.searchsorted(starts, b, side="right"))  # first frame after the end
-        last = int(np.searchsorted(starts + win, a, side="left")) - 1  # last before the start
-        for n0, step, edge in ((first, 1, b), (last, -1, a)):
-            if (not (0 <= n0 < starts.size) or overlap[n0] or n0 in taken
-                    or (n0, step, edge) in failed):
-                continue  # no frame to walk on (the cost: `_frame_period` per anchor)
-            frames: list[tuple[float, float, float]] = []
-            # the period the train had at the anchor's edge, where it shows one
-            i, j = np.searchsorted(gated_s, sorted((edge, edge - step * win)))
-            p, share = _gated_frame_period(gated_s[i:j], rules)
-            n, prev, misses = n0, p if share >= rules.periodicity_min_fraction else np.nan, 0
-            while 0 <= n < starts.size and not overlap[n] and n not in taken:
-                i, j = np.searchsorted(gated_s, [starts[n], starts[n] + win])
-                p = _gated_period(gated_s[i:j], prev, rules) if enough[n] else np.nan
-                if not frames and enough[n] and not p > 0 and prev > 0:
-                    p = _gated_period(gated_s[i:j], np.nan, rules)  # the edge's period ends
-                if p > 0:
-                    frames.append((float(starts[n]), float(starts[n] + win), p))
-                    taken.add(n)
-                    prev, misses = p, 0
-                elif not prev > 0 or misses:
-                    break
-                else:
-                    misses += 1  # one frame of a gap (a speed step, a few missed slips)
-                n += step
-            if not frames:
-                failed.add((n0, step, edge))
-                continue
-            out.append(frames[::step])
+    # (per anchor, the walk from its end forward, from the first frame after it, and from
+    # its start backward, from the last frame before it)
+    for n0, step, edge in walks:
+        if (not (0 <= n0 < starts.size) or overlap[n0] or n0 in taken
+                or (n0, step, edge) in failed):
+            continue  # no frame to walk on (the cost: a lag search per anchor)
+        frames: list[tuple[float, float, float]] = []
+        # the period the train had at the anchor's edge, where it shows one
+        p, share = search(*_edge_frame(gated_s, edge, step, win))
+        n, prev, misses = n0, p if share >= rules.periodicity_min_fraction else np.nan, 0
+        while 0 <= n < starts.size and not overlap[n] and n not in taken:
+            i, j = int(f_lo[n]), int(f_hi[n])
+            p = (_gated_period(gated_s[i:j], prev, rules,
+                               searched=None if prev > 0 else search(i, j))
+                 if enough[n] else np.nan)
+            if not frames and enough[n] and not p > 0 and prev > 0:  # the edge's period ends
+                p = _gated_period(gated_s[i:j], np.nan, rules, searched=search(i, j))
+            if p > 0:
+                frames.append((float(starts[n]), float(starts[n] + win), p))
+                taken.add(n)
+                prev, misses = p, 0
+            elif not prev > 0 or misses:
+                break
+            else:
+                misses += 1  # one frame of a gap (a speed step, a few missed slips)
+            n += step
+        if not frames:
+            failed.add((n0, step, edge))
+            continue
+        out.append(frames[::step])
     return out
 
 
-def _gated_period(t: np.ndarray, prev: float, rules: PeriodRules) -> float:
+def _edge_frame(gated_s: np.ndarray, edge: float, step: int, win: float) -> tuple[int, int]:
+    """The gated peaks (times `gated_s`, sorted) of the frame of length `win` inside an
+    anchor from its `edge` (its end for a walk forward, `step` 1; its start backward), as
+    bounds into `gated_s`."""
+    i, j = np.searchsorted(gated_s, sorted((edge, edge - step * win)))
+    return int(i), int(j)
+
+
+def _walk_searches(gated_s: np.ndarray, walks: list[tuple[int, int, float]],
+                   f_lo: np.ndarray, f_hi: np.ndarray, measured: np.ndarray,
+                   overlap: np.ndarray, win: float, rules: PeriodRules,
+                   ) -> dict[tuple[int, int], tuple[float, float]]:
+    """The lag searches (`_gated_frame_period`) that `_anchored_stretches`' walks (first
+    frame, step, edge) may make, all at once (`_frame_periods`), by the bounds of their
+    gated peaks (frames `f_lo`, `f_hi`; `measured`: those with enough peaks): a walk
+    searches its edge's frame, and while it has taken no frame, its first two (a walk that
+    goes on carries its period: no search). A walk that `_anchored_stretches` skips (its
+    first frame taken by a walk before) leaves its searches unread."""
+    wanted: dict[tuple[int, int], None] = {}
+    for n0, step, edge in walks:
+        if not 0 <= n0 < f_lo.size or overlap[n0]:
+            continue
+        wanted[_edge_frame(gated_s, edge, step, win)] = None
+        for n in (n0, n0 + step):
+            if 0 <= n < f_lo.size and measured[n]:
+                wanted[int(f_lo[n]), int(f_hi[n])] = None
+    bounds = np.array(list(wanted), dtype=np.int64).reshape(-1, 2)
+    return dict(zip(wanted, _frame_periods(gated_s, bounds[:, 0], bounds[:, 1], rules,
+                                           gated=True), strict=True))
+
+
+def _gated_period(t: np.ndarray, prev: float, rules: PeriodRules, *,
+                  searched: tuple[float, float] | None = None) -> float:
     """The period of one frame of gated peaks (times `t`), NaN where it is not periodic
     beyond chance: with no period before (`prev` NaN), the shortest lag that
     ``periodicity_min_fraction`` of them share (`_gated_frame_period`), its chance
     corrected for the lags tried; else the share of the period before (refined to the
-    median of the lags that hit it), with no lag searched."""
+    median of the lags that hit it), with no lag searched. `searched`: the frame's
+    `_gated_frame_period` where already made (read with no period before only)."""
     if not prev > 0:
-        period, share = _gated_frame_period(t, rules)
+        period, share = _gated_frame_period(t, rules) if searched is None else searched
         n_lags = None
     else:
         period, share = _share_at(t, prev, rules)
