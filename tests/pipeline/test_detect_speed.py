@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from vag.pipeline.detect import _period_rules, _resolve
-from vag.pipeline.detectors import periodic
+from vag.pipeline.detectors import _running, periodic
 from vag.pipeline.detectors._engine import _peak_abs
 
 
@@ -697,3 +697,85 @@ def test_anchored_stretches_with_the_searches_made_at_once_equal_what_they_repla
             assert periodic._anchored_stretches(t, rules, anchors) == want
             walked += sum(len(s) for s in want)
     assert walked > 0
+
+
+def _windows_plain(values, window, min_periods):
+    """`_running._windows` as it was (every window selected, runs of equal ones too)."""
+    vals = np.asarray(values, dtype=np.float64)
+    vals = vals.reshape(1, -1) if vals.ndim != 2 else vals
+    rows, n = vals.shape
+    finite = ~np.isnan(vals)
+    before = np.zeros((rows, n + 1), dtype=np.int64)  # values before each position
+    np.cumsum(finite, axis=1, out=before[:, 1:])
+    per_row = before[:, -1]
+    first = (np.cumsum(per_row) - per_row)[:, None]  # the row's first value in the sequence
+    ends = np.arange(n) + ((window - 1) // 2 + 1)  # one past each window's last sample
+    # the windows as ranges of the values (NaN left out); `take`, not ``before[:, i]``: a
+    # slice and an index array together cost ~7x, and leave a layout that adds slowly
+    hi = before.take(np.minimum(ends, n), axis=1)
+    hi += first
+    lo = before.take(np.maximum(ends - window, 0), axis=1)
+    lo += first
+    count = hi - lo
+    used = count >= min_periods  # (>= 1)
+    lo, hi, count = lo[used], hi[used], count[used]
+    present = vals[finite]
+    if rows == 1:
+        order = np.argsort(present, kind="stable")
+    else:  # each row's stable sort after the rows before (a lexsort by row, then value,
+        # at two thirds of its cost)
+        starts = first.ravel().tolist()
+        order = np.concatenate([np.argsort(present[a:a + size], kind="stable") + a
+                                for a, size in zip(starts, per_row.tolist(), strict=True)])
+    ranks = np.empty(present.size, dtype=np.int64)
+    ranks[order] = np.arange(present.size)
+    matrix = _running._WaveletMatrix(ranks) if count.size else None
+    ordered = present[order]
+
+    def select(k1: np.ndarray, k2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        assert matrix is not None
+        # a k2 equal to its k1 (a median's odd count) is not selected again
+        other = np.flatnonzero(k2 != k1)
+        both = ordered[matrix.kth(np.concatenate((lo, lo[other])),
+                                  np.concatenate((hi, hi[other])),
+                                  np.concatenate((k1, k2[other])))]
+        first = both[:lo.size]
+        second = first.copy()
+        second[other] = both[lo.size:]
+        return first, second
+
+    return used, count, select
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_running_selection_once_per_run_of_equal_windows(seed, monkeypatch):
+    """`running_median` and `running_quantile`, whose selection takes each run of
+    consecutive windows over the same values once, equal their old forms (every window
+    selected): 1-3 rows, few to most values NaN (the busy frames of a noise level), ties,
+    windows and least counts of any size; `select` of any ranks (different ranks within a
+    run of windows over the same values too)."""
+    rng = np.random.default_rng(seed)
+    for _ in range(30):
+        n = int(rng.choice([1, 2, 5, 40, 300, 1200]))
+        rows = np.round(rng.standard_normal((int(rng.integers(1, 4)), n)),
+                        int(rng.choice([1, 3, 8])))
+        rows[:, rng.random(n) < rng.choice([0.0, 0.3, 0.7, 0.95])] = np.nan
+        window = int(rng.integers(1, max(2, n)))
+        min_periods = int(rng.integers(1, max(2, window // 2)))
+        q = float(rng.choice([0.0, 0.1, 0.5, 1.0, rng.uniform()]))
+        args = (rows if rng.random() < 0.7 else rows[0], window)
+        new = (_running.running_median(*args, min_periods=min_periods),
+               _running.running_quantile(*args, q, min_periods=min_periods))
+        with monkeypatch.context() as m:
+            m.setattr(_running, "_windows", _windows_plain)
+            old = (_running.running_median(*args, min_periods=min_periods),
+                   _running.running_quantile(*args, q, min_periods=min_periods))
+        for a, b in zip(new, old, strict=True):
+            assert a.tobytes() == b.tobytes()
+        _, count, select = _running._windows(rows, window, min_periods)
+        _, _, select_plain = _windows_plain(rows, window, min_periods)
+        if count.size:
+            k1 = (rng.random(count.size) * count).astype(np.int64)
+            k2 = np.where(rng.random(count.size) < 0.5, k1, count - 1)
+            for a, b in zip(select(k1, k2), select_plain(k1, k2), strict=True):
+                assert a.tobytes() == b.tobytes()

@@ -127,15 +127,22 @@ def _windows(values: np.ndarray, window: int, min_periods: int
 
     def select(k1: np.ndarray, k2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         assert matrix is not None
+        # consecutive windows over the same values (the samples that enter and leave the
+        # window NaN: the busy frames of a noise level, half of them or more) select the
+        # same: once per run
+        new = np.ones(lo.size, dtype=bool)
+        new[1:] = ((lo[1:] != lo[:-1]) | (hi[1:] != hi[:-1]) | (k1[1:] != k1[:-1])
+                   | (k2[1:] != k2[:-1]))
+        run = np.cumsum(new) - 1
+        a, b, j1, j2 = lo[new], hi[new], k1[new], k2[new]
         # a k2 equal to its k1 (a median's odd count) is not selected again
-        other = np.flatnonzero(k2 != k1)
-        both = ordered[matrix.kth(np.concatenate((lo, lo[other])),
-                                  np.concatenate((hi, hi[other])),
-                                  np.concatenate((k1, k2[other])))]
-        first = both[:lo.size]
+        other = np.flatnonzero(j2 != j1)
+        both = ordered[matrix.kth(np.concatenate((a, a[other])), np.concatenate((b, b[other])),
+                                  np.concatenate((j1, j2[other])))]
+        first = both[:a.size]
         second = first.copy()
-        second[other] = both[lo.size:]
-        return first, second
+        second[other] = both[a.size:]
+        return first[run], second[run]
 
     return used, count, select
 
