@@ -13,6 +13,7 @@ import pytest
 from vag.pipeline.detect import _period_rules, _resolve
 from vag.pipeline.detectors import _running, periodic
 from vag.pipeline.detectors._engine import _peak_abs
+from vag.pipeline.detectors.bursts import nanmedian_rows
 
 
 @pytest.mark.parametrize("x", [np.zeros(0), np.zeros(5), -np.zeros(5), np.array([-0.0, 0.0]),
@@ -779,3 +780,48 @@ def test_running_selection_once_per_run_of_equal_windows(seed, monkeypatch):
             k2 = np.where(rng.random(count.size) < 0.5, k1, count - 1)
             for a, b in zip(select(k1, k2), select_plain(k1, k2), strict=True):
                 assert a.tobytes() == b.tobytes()
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_nanmedian_rows_equals_numpys(seed):
+    """`nanmedian_rows` is ``np.nanmedian(axis=1)`` to the bit (a zero's sign aside, which
+    numpy's sort leaves to chance too): rows of 1-40 values, most or all NaN, ties, zeros
+    of either sign, huge values (their sum overflows as numpy's does), infinite ones and
+    wide rows (numpy's own)."""
+    rng = np.random.default_rng(seed)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # (numpy's all-NaN rows)
+        for _ in range(300):
+            shape = (int(rng.integers(0, 30)), int(rng.choice([1, 2, 16, 17, 40, 700])))
+            a = np.round(rng.standard_normal(shape), int(rng.choice([0, 2, 9])))
+            a *= rng.choice([1.0, 1e307])
+            a[rng.random(shape) < rng.choice([0.0, 0.5, 0.9, 1.0])] = np.nan
+            if rng.random() < 0.1:
+                a[rng.random(shape) < 0.1] = rng.choice([np.inf, -np.inf, -0.0])
+            got, want = nanmedian_rows(a), np.nanmedian(a, axis=1)
+            assert np.array_equal(got, want, equal_nan=True)
+            same = got != 0
+            assert got[same].tobytes() == want[same].tobytes()
+
+
+def _in_phase_plain(t, local):
+    """`periodic._in_phase` as it was (`np.nanmedian`)."""
+    if t.size < 2:
+        return np.ones(t.size, dtype=bool)
+    pad = np.full(periodic.WINDOW_GAPS, np.nan)
+    around = np.lib.stride_tricks.sliding_window_view(np.concatenate((pad, t, pad)),
+                                                      2 * periodic.WINDOW_GAPS + 1)
+    around = np.delete(around, periodic.WINDOW_GAPS, axis=1)
+    d = (t[:, None] - around) / local[:, None]
+    return np.abs(np.nanmedian(d - np.rint(d), axis=1)) <= periodic.OFF_GRID
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_in_phase_equals_what_it_replaces(seed):
+    """`_in_phase` (`nanmedian_rows`) as before: gated peaks of trains with echoes and
+    background, their local periods drifting or not."""
+    rng = np.random.default_rng(seed)
+    for _ in range(100):
+        t = _peak_stream(rng)
+        local = rng.uniform(0.003, 0.05) * np.exp(np.cumsum(rng.normal(0, 0.01, t.size)))
+        assert np.array_equal(periodic._in_phase(t, local), _in_phase_plain(t, local))

@@ -57,7 +57,13 @@ import numpy as np
 from scipy.stats import binom
 
 from vag.pipeline.detectors._chirp import busy_times, chirp_slips_outside, chirp_trains
-from vag.pipeline.detectors.bursts import irregularity, median, slip_candidates, slip_times
+from vag.pipeline.detectors.bursts import (
+    irregularity,
+    median,
+    nanmedian_rows,
+    slip_candidates,
+    slip_times,
+)
 
 #: Gaps on either side of a gap from which its local period is estimated.
 WINDOW_GAPS = 8
@@ -557,7 +563,7 @@ def _split_off_period(members: list[tuple[float, int]], rules: PeriodRules, *,
     pad = np.full(WINDOW_GAPS, np.nan)
     windows = np.lib.stride_tricks.sliding_window_view(np.concatenate((pad, gaps, pad)),
                                                        2 * WINDOW_GAPS + 1)
-    ratio = gaps / np.nanmedian(windows, axis=1)
+    ratio = gaps / nanmedian_rows(windows)
     k = np.rint(ratio)
     ok = (k >= 1) & (k <= rules.max_missed + 1) & (np.abs(ratio - k) <= OFF_GRID)
     cut = np.concatenate(([0], np.flatnonzero(~ok) + 1, [len(members)]))
@@ -1574,7 +1580,7 @@ def _in_phase(t: np.ndarray, local: np.ndarray) -> np.ndarray:
     around = np.delete(around, WINDOW_GAPS, axis=1)  # not the peak itself
     d = (t[:, None] - around) / local[:, None]
     frac = d - np.rint(d)
-    return np.abs(np.nanmedian(frac, axis=1)) <= OFF_GRID
+    return np.abs(nanmedian_rows(frac)) <= OFF_GRID
 
 
 def _chained_ends(t: np.ndarray, local: np.ndarray, tol: np.ndarray) -> slice:
