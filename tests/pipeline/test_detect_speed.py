@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from vag.pipeline.detect import _period_rules, _resolve
-from vag.pipeline.detectors import _running, periodic
+from vag.pipeline.detectors import _engine, _running, periodic
 from vag.pipeline.detectors._engine import _peak_abs
 from vag.pipeline.detectors.bursts import nanmedian_rows
 
@@ -825,3 +825,140 @@ def test_in_phase_equals_what_it_replaces(seed):
         t = _peak_stream(rng)
         local = rng.uniform(0.003, 0.05) * np.exp(np.cumsum(rng.normal(0, 0.01, t.size)))
         assert np.array_equal(periodic._in_phase(t, local), _in_phase_plain(t, local))
+
+
+def _frame_stats_plain(d, frame_len, *, divisor=1.0):
+    """`_engine._frame_stats` as it was (a copy, divided in place; the deviations from a
+    second copy)."""
+    step = max(1, frame_len // _engine.STAT_SAMPLES)
+    n_full = d.size // frame_len
+    frames = [d[:n_full * frame_len].reshape(n_full, frame_len)[:, ::step]]
+    if d.size > n_full * frame_len:
+        frames.append(d[n_full * frame_len:][None, ::step])
+    meds, mads = [], []
+    for f in frames:
+        rows = np.empty(f.shape)
+        np.copyto(rows, f)
+        if divisor != 1.0:
+            rows /= divisor
+        dev = rows.copy()
+        m = _engine._row_medians(rows, in_place=True)
+        np.subtract(dev, m[:, None], out=dev)
+        meds.append(m)
+        mads.append(_engine._row_medians(np.abs(dev, out=dev), in_place=True))
+    return np.concatenate(meds), np.concatenate(mads)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_frame_stats_divided_in_the_copy_equal_what_they_replace(seed):
+    """`_frame_stats` (the copy divided as made, the deviations in the partitioned rows)
+    as before: float32 magnitudes with a divisor (`matched`) or float64, ties, frames of
+    odd and even widths, a short last frame, a workspace reused or none."""
+    rng = np.random.default_rng(seed)
+    work = _engine.Workspace()
+    for _ in range(40):
+        frame_len = int(rng.choice([1, 7, 256, 1000, 1003]))
+        d = np.abs(rng.standard_normal(int(rng.integers(1, 5)) * frame_len
+                                       + int(rng.integers(0, frame_len))))
+        d = np.round(d, int(rng.choice([1, 8]))).astype(rng.choice([np.float32, np.float64]))
+        divisor = float(rng.choice([1.0, 26.889789641545534, 2.0 ** -20, 3.0]))
+        want = _frame_stats_plain(d, frame_len, divisor=divisor)
+        for w in (None, work):
+            got = _engine._frame_stats(d, frame_len, w, divisor=divisor)
+            assert all(a.tobytes() == b.tobytes() for a, b in zip(got, want, strict=True))
+
+
+def _busy_frames_plain(c, base, sigma, plan):
+    """`_engine._busy_frames` as it was (the threshold per candidate)."""
+    frame = c.peaks // plan.frame_len
+    with np.errstate(invalid="ignore"):
+        over = c.values > base[frame] + plan.threshold_sigma * np.maximum(
+            sigma[frame], _engine.SILENCE_FRACTION * c.peak_abs)
+    n = c.frame_median.size
+    hit = np.zeros(n, dtype=bool)
+    hit[frame[over & ~c.frame_flat[frame]]] = True
+    hit = np.flatnonzero(hit)
+    reach = round(plan.max_event_gap_ms * 1e-3 * plan.sampling_rate / plan.frame_len)
+    marks = (np.bincount(np.clip(hit - reach, 0, None), minlength=n + 1)
+             - np.bincount(np.minimum(hit + reach + 1, n), minlength=n + 1))
+    return np.cumsum(marks[:-1]) > 0
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_busy_frames_with_the_threshold_per_frame_equal_what_they_replace(seed):
+    """`_busy_frames` (the event threshold made per frame, +inf in digital silence) as
+    before: levels NaN or infinite in some frames, a silent stream, candidates NaN or
+    infinite, flat frames."""
+    rng = np.random.default_rng(seed)
+    plan = _engine.make_plan(20_000.0, _resolve(["envelope", "matched"][seed % 2], {}),
+                             template_s=0.0)
+    for _ in range(30):
+        n_frames = int(rng.integers(1, 400))
+        n = int(rng.integers(0, 2000))
+        peaks = np.sort(rng.integers(0, n_frames * plan.frame_len, n))
+        values = rng.exponential(3.0, n)
+        values[rng.random(n) < 0.01] = rng.choice([np.nan, np.inf])
+        c = _engine.Candidates(
+            frame_median=np.ones(n_frames), frame_mad=np.ones(n_frames),
+            frame_flat=rng.random(n_frames) < rng.choice([0.0, 0.1, 1.0]),
+            peak_abs=float(rng.choice([0.0, 1.0, 1e12])), peaks=peaks, onsets=peaks,
+            values=values)
+        base = rng.uniform(0, 1, n_frames)
+        sigma = rng.uniform(0.0, 1, n_frames)
+        for levels in (base, sigma):
+            levels[rng.random(n_frames) < 0.05] = rng.choice([np.nan, np.inf, -np.inf])
+        assert np.array_equal(_engine._busy_frames(c, base, sigma, plan),
+                              _busy_frames_plain(c, base, sigma, plan))
+
+
+def _window_peaks_plain(d, lo, hi, sep):
+    """`_engine._window_peaks` as it was (the window test on every maximum)."""
+    a, b = max(lo - sep, 0), min(hi + sep, d.size)
+    seg = d[a:b]
+    if seg.size == 0:
+        return np.empty(0, dtype=np.int64)
+    if seg.size == 1:
+        idx = np.flatnonzero(seg > 0)
+    else:  # beyond both ends of the window counts as -inf
+        # rising into a sample and not rising out of it (d is finite: not below the next)
+        rise = seg[1:] > seg[:-1]
+        idx = np.flatnonzero(rise[:-1] > rise[1:]) + 1
+        idx = idx[seg[idx] > 0]
+        head = [0] if seg[0] >= seg[1] and seg[0] > 0 else []
+        tail = [seg.size - 1] if seg[-1] > seg[-2] and seg[-1] > 0 else []
+        if head or tail:
+            idx = np.concatenate((head, idx, tail)).astype(np.int64)
+    val = seg[idx]
+    keep = np.ones(idx.size, dtype=bool)
+    for j in range(1, idx.size):  # pairs of maxima j apart in rank, while any is within sep
+        near = (idx[j:] - idx[:-j]) <= sep
+        if not near.any():
+            break
+        # the earlier goes where it is below the later, the later where it is not above
+        # (val > 0: no NaN, so "not below" is "not above"); for booleans a & ~b is a > b
+        below = val[:-j] < val[j:]
+        np.greater(keep[:-j], near & below, out=keep[:-j])
+        np.greater(keep[j:], np.greater(near, below, out=below), out=keep[j:])
+    # The window's maximum is a local maximum inside it or one of its two ends: a bump on
+    # the decaying tail of a larger peak just beyond `sep` is not a slip of its own.
+    keep &= ((val >= seg[np.maximum(idx - sep, 0)])
+             & (val >= seg[np.minimum(idx + sep, seg.size - 1)]))
+    peaks = idx[keep] + a
+    return peaks[(peaks >= lo) & (peaks < hi)]
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_window_peaks_tested_on_the_kept_maxima_equal_what_they_replace(seed):
+    """`_window_peaks` (the window's ends compared with the maxima kept) as before: smooth
+    magnitudes (float32 or float64) with plateaus, zeros, peaks at the window's ends."""
+    rng = np.random.default_rng(seed)
+    for _ in range(40):
+        n = int(rng.choice([1, 2, 3, 50, 3000]))
+        kernel = np.hanning(int(rng.integers(1, 40)))
+        d = np.abs(np.convolve(rng.standard_normal(n), kernel, mode="same"))[:n]
+        d = np.round(d, int(rng.choice([1, 3, 12]))).astype(rng.choice([np.float32, np.float64]))
+        d[rng.random(n) < 0.05] = 0.0
+        lo, hi = sorted(int(v) for v in rng.integers(0, n + 1, 2))
+        for sep in (1, 5, 80):
+            assert np.array_equal(_engine._window_peaks(d, lo, hi, sep),
+                                  _window_peaks_plain(d, lo, hi, sep))

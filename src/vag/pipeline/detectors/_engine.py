@@ -279,10 +279,11 @@ def _window_peaks(d: np.ndarray, lo: int, hi: int, sep: int) -> np.ndarray:
         np.greater(keep[:-j], near & below, out=keep[:-j])
         np.greater(keep[j:], np.greater(near, below, out=below), out=keep[j:])
     # The window's maximum is a local maximum inside it or one of its two ends: a bump on
-    # the decaying tail of a larger peak just beyond `sep` is not a slip of its own.
-    keep &= ((val >= seg[np.maximum(idx - sep, 0)])
-             & (val >= seg[np.minimum(idx + sep, seg.size - 1)]))
-    peaks = idx[keep] + a
+    # the decaying tail of a larger peak just beyond `sep` is not a slip of its own (tested
+    # on the maxima kept so far, an eighth of them)
+    idx, val = idx[keep], val[keep]
+    peaks = idx[(val >= seg[np.maximum(idx - sep, 0)])
+                & (val >= seg[np.minimum(idx + sep, seg.size - 1)])] + a
     return peaks[(peaks >= lo) & (peaks < hi)]
 
 
@@ -319,13 +320,14 @@ def _frame_stats(d: np.ndarray, frame_len: int, work: Workspace | None = None, *
     meds, mads = [], []
     for f in frames:
         rows = work.array("frames", f.size).reshape(f.shape)
-        np.copyto(rows, f)
         if divisor != 1.0:
-            rows /= divisor
-        dev = work.array("deviations", f.size).reshape(f.shape)
-        np.copyto(dev, rows)  # (from the packed copy: reading the strided `f` again costs 3x)
+            np.divide(f, divisor, out=rows, dtype=np.float64)  # (as a copy, then divided)
+        else:
+            np.copyto(rows, f)
         m = _row_medians(rows, in_place=True)
-        np.subtract(dev, m[:, None], out=dev)
+        # the deviations in the partitioned rows themselves: a row's order does not change
+        # the median of its deviations
+        dev = np.subtract(rows, m[:, None], out=rows)
         meds.append(m)
         mads.append(_row_medians(np.abs(dev, out=dev), in_place=True))
     return np.concatenate(meds), np.concatenate(mads)
@@ -537,12 +539,15 @@ def _busy_frames(c: Candidates, base: np.ndarray, sigma: np.ndarray,
                  plan: DetectorPlan) -> np.ndarray:
     """Frames within ``max_event_gap_ms`` of an event at these noise levels."""
     frame = c.peaks // plan.frame_len
+    # the event threshold per frame (the candidates' own arithmetic, on the frames: one
+    # gather per candidate), none in digital silence
     with np.errstate(invalid="ignore"):
-        over = c.values > base[frame] + plan.threshold_sigma * np.maximum(
-            sigma[frame], SILENCE_FRACTION * c.peak_abs)
+        level = base + plan.threshold_sigma * np.maximum(sigma, SILENCE_FRACTION * c.peak_abs)
+        level[c.frame_flat] = np.inf
+        over = c.values > level[frame]
     n = c.frame_median.size
     hit = np.zeros(n, dtype=bool)  # the frames with an event (`np.unique` of them, sorted)
-    hit[frame[over & ~c.frame_flat[frame]]] = True
+    hit[frame[over]] = True
     hit = np.flatnonzero(hit)
     reach = round(plan.max_event_gap_ms * 1e-3 * plan.sampling_rate / plan.frame_len)
     marks = (np.bincount(np.clip(hit - reach, 0, None), minlength=n + 1)
