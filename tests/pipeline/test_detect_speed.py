@@ -663,10 +663,10 @@ def _anchored_stretches_plain(gated_s, rules, anchors):
 def test_anchored_stretches_with_the_searches_made_at_once_equal_what_they_replace(
         seed, monkeypatch):
     """`_anchored_stretches` (every lag search its walks may make made at once,
-    `_walk_searches`) equals its old form, which searched where the walk got to, and
-    searches nothing more on the way: streams of gated peaks with trains, anchors on them
-    ending inside a train or beyond it, nested, sharing an edge, at the stream's ends; the
-    walks take frames in some."""
+    and the first frames' shares of the edge's period, `_walk_measures`) equals its old
+    form, which searched where the walk got to, and searches nothing more on the way:
+    streams of gated peaks with trains, anchors on them ending inside a train or beyond
+    it, nested, sharing an edge, at the stream's ends; the walks take frames in some."""
 
     def not_made(*args, **kwargs):
         raise AssertionError("a lag search not made in advance")
@@ -962,3 +962,31 @@ def test_window_peaks_tested_on_the_kept_maxima_equal_what_they_replace(seed):
         for sep in (1, 5, 80):
             assert np.array_equal(_engine._window_peaks(d, lo, hi, sep),
                                   _window_peaks_plain(d, lo, hi, sep))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_shares_at_equal_one_frame_at_a_time(seed):
+    """`_shares_at` of many frames at once equals `_share_at` of each, the types of what
+    it returns too (the lag given back where no lag hits it or too few peaks could): frames
+    of a stream at their own period, a multiple, a lag no peaks share, one of a single
+    peak; lags as floats or numpy floats."""
+    rng = np.random.default_rng(seed)
+    base = _period_rules(_resolve(["envelope", "matched"][seed % 2], {}))
+    for _ in range(10):
+        t = _peak_stream(rng)
+        if t.size == 0:
+            continue
+        for rules in _rules_variants(base):
+            win = rules.periodicity_window_s
+            lo = np.searchsorted(t, np.arange(t[0], t[-1], win / 2))
+            hi = np.searchsorted(t, t[lo] + win)
+            lo, hi = np.append(lo, t.size - 1), np.append(hi, t.size)  # (one peak)
+            lags = [p for p, _ in periodic._frame_periods(t, lo, hi, rules, gated=True)]
+            lags = [rng.choice([x if x > 0 else 0.009, 2 * x if x > 0 else 0.01,
+                                rng.uniform(0.004, 0.1)]) for x in lags]
+            lags = [float(x) if rng.random() < 0.5 else np.float64(x) for x in lags]
+            want = [periodic._share_at(t[a:b], x, rules)
+                    for a, b, x in zip(lo.tolist(), hi.tolist(), lags, strict=True)]
+            got = periodic._shares_at(t, lo, hi, lags, rules)
+            assert got == want
+            assert [tuple(map(type, g)) for g in got] == [tuple(map(type, w)) for w in want]

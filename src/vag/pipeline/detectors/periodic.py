@@ -1334,14 +1334,9 @@ def _some_frame_periods(t: np.ndarray, lo: np.ndarray, n: np.ndarray, hi: np.nda
     """
     frames = n.size
     out = [(float("nan"), 0.0)] * frames
-    first_row = np.cumsum(n) - n
-    frame = np.repeat(np.arange(frames), n)  # the frame of each row (peak)
-    if frame.size < 2:
+    if n.sum() < 2:
         return out  # (no lag)
-    pos = np.arange(frame.size) - first_row[frame] + lo[frame]  # the peak's index into t
-    ahead = pos[:, None] + np.arange(1, 9)
-    lags = t.take(ahead, mode="clip") - t[pos][:, None]
-    lags[ahead >= hi[frame][:, None]] = np.nan  # beyond the frame's last peak
+    frame, pos, lags = _frame_lags(t, lo, n, hi)
     flat = lags.ravel()
     limit = rules.periodicity_window_s / 2
     step = 0.25 * rules.slot_tolerance_s
@@ -1420,6 +1415,54 @@ def _some_frame_periods(t: np.ndarray, lo: np.ndarray, n: np.ndarray, hi: np.nda
     for f, p, s in zip(measured.tolist(), period.tolist(), share[j].tolist(), strict=True):
         out[f] = (p, s)
     return out
+
+
+def _frame_lags(t: np.ndarray, lo: np.ndarray, n: np.ndarray, hi: np.ndarray,
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The frames ``t[lo:hi]`` (`n` peaks each) one after another, a row per peak: its
+    frame, its index into `t`, and its `_next_lags` in its frame [shape=(rows, 8)] (the
+    same differences of the same times; NaN beyond the frame's last peak)."""
+    first_row = np.cumsum(n) - n
+    frame = np.repeat(np.arange(n.size), n)
+    pos = np.arange(frame.size) - first_row[frame] + lo[frame]
+    ahead = pos[:, None] + np.arange(1, 9)
+    lags = t.take(ahead, mode="clip") - t[pos][:, None]
+    lags[ahead >= hi[frame][:, None]] = np.nan
+    return frame, pos, lags
+
+
+def _shares_at(t: np.ndarray, lo: np.ndarray, hi: np.ndarray, lags: list[float],
+               rules: PeriodRules) -> list[tuple[float, float]]:
+    """`_share_at` of each frame ``t[lo:hi]`` (at least one peak each) of the sorted times
+    `t` at its lag of `lags`, for many frames at once and bit for bit as one alone (a
+    frame's few dozen peaks cost what its numpy calls do)."""
+    lo, hi = np.asarray(lo, dtype=np.int64), np.asarray(hi, dtype=np.int64)
+    frames = lo.size
+    if frames == 0:
+        return []
+    lag = np.array(lags, dtype=float)
+    frame, pos, near = _frame_lags(t, lo, hi - lo, hi)
+    tol = np.minimum(rules.slot_tolerance_s, rules.period_tolerance * lag)
+    hit = np.abs(near - lag[frame][:, None]) <= tol[frame][:, None]
+    eligible = t[pos] <= (t[hi - 1] - lag + tol)[frame]
+    n_eligible = np.bincount(frame[eligible], minlength=frames)
+    seen = np.bincount(frame[(hit.view(np.uint64)[:, 0] != 0) & eligible], minlength=frames)
+    share = (seen / np.maximum(n_eligible, 1)).tolist()
+    # the median of the lags that hit, per frame (`bursts.median`: the middle one, or the
+    # mean of the middle two summed from 0.0)
+    values, of = near[hit], np.broadcast_to(frame[:, None], hit.shape)[hit]
+    values = values[np.lexsort((values, of))]
+    count = np.bincount(of, minlength=frames)
+    mid = np.cumsum(count) - count + count // 2
+    refined = [float("nan")] * frames
+    if values.size:
+        upper = values.take(mid, mode="clip")
+        lower = values.take(np.maximum(mid - 1, 0), mode="clip")
+        refined = np.where(count % 2, 0.0 + upper, (0.0 + lower + upper) / 2).tolist()
+    least = rules.periodicity_min_events // 2
+    return [(given, 0.0) if m < least else (r if c else given, s)
+            for given, m, c, r, s in zip(lags, n_eligible.tolist(), count.tolist(), refined,
+                                         share, strict=True)]
 
 
 def _next_lags(t: np.ndarray) -> np.ndarray:
@@ -1637,12 +1680,15 @@ def _anchored_stretches(gated_s: np.ndarray, rules: PeriodRules,
              for n0, step, edge in ((int(np.searchsorted(starts, b, side="right")), 1, b),
                                     (int(np.searchsorted(starts + win, a, side="left")) - 1,
                                      -1, a))]
-    searched = _walk_searches(gated_s, walks, f_lo, f_hi, enough & ~overlap, overlap, win,
-                              rules)
+    made = _walk_measures(gated_s, walks, f_lo, f_hi, enough & ~overlap, overlap, win, rules)
 
-    def search(i: int, j: int) -> tuple[float, float]:
-        got = searched.get((i, j))
-        return _gated_frame_period(gated_s[i:j], rules) if got is None else got
+    def measure(i: int, j: int, prev: float = np.nan) -> tuple[float, float]:
+        # the gated peaks i:j's lag search with no period before, else their share of it
+        got = made.get((i, j) if not prev > 0 else (i, j, prev))
+        if got is None:
+            got = (_gated_frame_period(gated_s[i:j], rules) if not prev > 0
+                   else _share_at(gated_s[i:j], prev, rules))
+        return got
 
     taken: set[int] = set()
     # walks that found nothing, by (first frame, direction, edge): nested bursts share an
@@ -1657,15 +1703,14 @@ def _anchored_stretches(gated_s: np.ndarray, rules: PeriodRules,
             continue  # no frame to walk on (the cost: a lag search per anchor)
         frames: list[tuple[float, float, float]] = []
         # the period the train had at the anchor's edge, where it shows one
-        p, share = search(*_edge_frame(gated_s, edge, step, win))
+        p, share = measure(*_edge_frame(gated_s, edge, step, win))
         n, prev, misses = n0, p if share >= rules.periodicity_min_fraction else np.nan, 0
         while 0 <= n < starts.size and not overlap[n] and n not in taken:
             i, j = int(f_lo[n]), int(f_hi[n])
-            p = (_gated_period(gated_s[i:j], prev, rules,
-                               searched=None if prev > 0 else search(i, j))
+            p = (_gated_period(gated_s[i:j], prev, rules, measured=measure(i, j, prev))
                  if enough[n] else np.nan)
             if not frames and enough[n] and not p > 0 and prev > 0:  # the edge's period ends
-                p = _gated_period(gated_s[i:j], np.nan, rules, searched=search(i, j))
+                p = _gated_period(gated_s[i:j], np.nan, rules, measured=measure(i, j))
             if p > 0:
                 frames.append((float(starts[n]), float(starts[n] + win), p))
                 taken.add(n)
@@ -1690,42 +1735,53 @@ def _edge_frame(gated_s: np.ndarray, edge: float, step: int, win: float) -> tupl
     return int(i), int(j)
 
 
-def _walk_searches(gated_s: np.ndarray, walks: list[tuple[int, int, float]],
+def _walk_measures(gated_s: np.ndarray, walks: list[tuple[int, int, float]],
                    f_lo: np.ndarray, f_hi: np.ndarray, measured: np.ndarray,
-                   overlap: np.ndarray, win: float, rules: PeriodRules,
-                   ) -> dict[tuple[int, int], tuple[float, float]]:
-    """The lag searches (`_gated_frame_period`) that `_anchored_stretches`' walks (first
-    frame, step, edge) may make, all at once (`_frame_periods`), by the bounds of their
-    gated peaks (frames `f_lo`, `f_hi`; `measured`: those with enough peaks): a walk
-    searches its edge's frame, and while it has taken no frame, its first two (a walk that
-    goes on carries its period: no search). A walk that `_anchored_stretches` skips (its
-    first frame taken by a walk before) leaves its searches unread."""
-    wanted: dict[tuple[int, int], None] = {}
+                   overlap: np.ndarray, win: float, rules: PeriodRules) -> dict:
+    """What `_anchored_stretches`' walks (first frame, step, edge) may measure before they
+    take a frame, all at once, by the bounds ``(i, j)`` of the gated peaks (frames `f_lo`,
+    `f_hi`; `measured`: those with enough peaks): the lag search (`_gated_frame_period`,
+    `_frame_periods`) of a walk's edge and of its first two frames, and where the edge
+    shows a period, those frames' share of it (`_share_at`, `_shares_at`) by ``(i, j,
+    period)``. A walk that goes on from a frame it took carries that frame's period (not
+    measured here); one that `_anchored_stretches` skips (its first frame taken by a walk
+    before) leaves its measures unread."""
+    searches: dict[tuple[int, int], None] = {}
+    firsts: list[tuple[tuple[int, int], list[tuple[int, int]]]] = []
     for n0, step, edge in walks:
         if not 0 <= n0 < f_lo.size or overlap[n0]:
             continue
-        wanted[_edge_frame(gated_s, edge, step, win)] = None
-        for n in (n0, n0 + step):
-            if 0 <= n < f_lo.size and measured[n]:
-                wanted[int(f_lo[n]), int(f_hi[n])] = None
-    bounds = np.array(list(wanted), dtype=np.int64).reshape(-1, 2)
-    return dict(zip(wanted, _frame_periods(gated_s, bounds[:, 0], bounds[:, 1], rules,
-                                           gated=True), strict=True))
+        frames = [(int(f_lo[n]), int(f_hi[n])) for n in (n0, n0 + step)
+                  if 0 <= n < f_lo.size and measured[n]]
+        firsts.append((_edge_frame(gated_s, edge, step, win), frames))
+        searches.update(dict.fromkeys([firsts[-1][0], *frames]))
+    bounds = np.array(list(searches), dtype=np.int64).reshape(-1, 2)
+    made: dict = dict(zip(searches, _frame_periods(gated_s, bounds[:, 0], bounds[:, 1], rules,
+                                                   gated=True), strict=True))
+    shares: dict[tuple[int, int, float], None] = {}
+    for edge, frames in firsts:
+        p, share = made[edge]
+        if share >= rules.periodicity_min_fraction and p > 0:
+            shares.update(dict.fromkeys((i, j, p) for i, j in frames))
+    keys = list(shares)
+    made.update(zip(keys, _shares_at(gated_s, [k[0] for k in keys], [k[1] for k in keys],
+                                     [k[2] for k in keys], rules), strict=True))
+    return made
 
 
 def _gated_period(t: np.ndarray, prev: float, rules: PeriodRules, *,
-                  searched: tuple[float, float] | None = None) -> float:
+                  measured: tuple[float, float] | None = None) -> float:
     """The period of one frame of gated peaks (times `t`), NaN where it is not periodic
     beyond chance: with no period before (`prev` NaN), the shortest lag that
     ``periodicity_min_fraction`` of them share (`_gated_frame_period`), its chance
     corrected for the lags tried; else the share of the period before (refined to the
-    median of the lags that hit it), with no lag searched. `searched`: the frame's
-    `_gated_frame_period` where already made (read with no period before only)."""
+    median of the lags that hit it, `_share_at`), with no lag searched. `measured`: that
+    (period, share) of the frame, where already made."""
     if not prev > 0:
-        period, share = _gated_frame_period(t, rules) if searched is None else searched
+        period, share = _gated_frame_period(t, rules) if measured is None else measured
         n_lags = None
     else:
-        period, share = _share_at(t, prev, rules)
+        period, share = _share_at(t, prev, rules) if measured is None else measured
         n_lags = 1.0
     if share < rules.periodicity_min_fraction or not _beyond_chance(t, period, share, rules,
                                                                     n_lags=n_lags):
