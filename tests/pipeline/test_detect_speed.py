@@ -990,3 +990,45 @@ def test_shares_at_equal_one_frame_at_a_time(seed):
             got = periodic._shares_at(t, lo, hi, lags, rules)
             assert got == want
             assert [tuple(map(type, g)) for g in got] == [tuple(map(type, w)) for w in want]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_span_extremes_from_the_block_and_its_context_change_nothing(seed):
+    """The engine's extremes of a span joined from its block's and its context's
+    (`_joined`) are ``np.max`` and ``np.min`` of the span (a zero's sign aside), and
+    `matched_magnitude` scaled by them gives what it gives finding them itself: spans of
+    noise, a DC offset, zeros of either sign (all, or the block's), NaN and infinities,
+    float32 reads; the block's `_peak_abs` from its own extremes as before."""
+    from vag.pipeline.detect import _plan
+    from vag.pipeline.detectors.matched import matched_magnitude
+
+    rng = np.random.default_rng(seed)
+    plan = _plan(20_000.0, _resolve("matched", {}))
+    for _ in range(12):
+        n = int(rng.choice([1, 2, 3000, 40_000]))
+        x = rng.standard_normal(n) * rng.choice([1e-6, 1.0, 1e6]) + rng.choice([0.0, 5.0])
+        kind = rng.choice(["plain", "zeros", "signed zeros", "nan", "inf"])
+        if kind == "zeros":
+            x[:] = 0.0
+        elif kind == "signed zeros":
+            x[:] = np.where(rng.random(n) < 0.5, -0.0, 0.0)
+        elif kind in ("nan", "inf"):
+            x[int(rng.integers(0, n))] = np.nan if kind == "nan" else -np.inf
+        x = x.astype(rng.choice([np.float64, np.float32]))
+        lo, hi = sorted(int(v) for v in rng.integers(0, n + 1, 2))
+        hi = max(hi, lo + 1) if lo < n else n
+        lo = min(lo, hi - 1)
+        parts = [_engine._extremes(x[:lo]), _engine._extremes(x[lo:hi]),
+                 _engine._extremes(x[hi:])]
+        joined = _engine._joined(*parts)
+        with np.errstate(invalid="ignore"):
+            assert np.array_equal(joined, (float(x.max()), float(x.min())), equal_nan=True)
+        assert np.array_equal(_engine._peak_abs(x[lo:hi], parts[1]),
+                              float(np.max(np.abs(x[lo:hi]))), equal_nan=True)
+        for at_start, at_end in ((True, True), (False, False)):
+            kw = {"plan": plan, "at_start": at_start, "at_end": at_end}
+            with np.errstate(invalid="ignore"):
+                got = matched_magnitude(x, 20_000.0, extremes=joined, **kw)
+                want = matched_magnitude(x, 20_000.0, **kw)
+            assert got[0].tobytes() == want[0].tobytes()
+            assert np.float64(got[1]).tobytes() == np.float64(want[1]).tobytes()

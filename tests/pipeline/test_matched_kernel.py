@@ -199,7 +199,7 @@ def test_blocks_equal_with_the_whole_detection_function(rate):
     x[::97] += 8.0  # peaks up to the blocks' ends
 
     def whole(x_ext, sampling_rate, *, plan, needed=None, at_start=True, at_end=True,
-              work=None):
+              work=None, extremes=None):  # (the span's extremes found again, too)
         return matched_detection(x_ext, sampling_rate, plan=plan, at_start=at_start,
                                  at_end=at_end)
 

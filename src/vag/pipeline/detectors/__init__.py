@@ -39,9 +39,10 @@ class Detector(NamedTuple):
     def raw_span(self) -> bool:
         """Whether `function` takes the raw padded span and band-passes it itself (its
         attribute ``raw_span``): it is then called as ``function(x_ext, sampling_rate, *,
-        plan, needed, at_start, at_end)``, the flags saying whether the span begins (ends)
-        at the recording's first (last) sample. The engine reads it from the function, so
-        a caller that passes the function alone gets the same."""
+        plan, needed, at_start, at_end, work, extremes)``, the flags saying whether the
+        span begins (ends) at the recording's first (last) sample, `work` the engine's
+        buffers and `extremes` the span's largest and smallest sample. The engine reads it
+        from the function, so a caller that passes the function alone gets the same."""
         return bool(getattr(self.function, "raw_span", False))
 
 

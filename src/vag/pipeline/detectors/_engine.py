@@ -381,17 +381,24 @@ def process_block(x_ext: np.ndarray, ext_start: int, block_start: int, block_sto
     """Run steps 1-4 on one block given its padded span ``x_ext`` (from `ext_start`).
 
     `work` carries buffers from one block to the next (optional; results are the same).
+    A detection that reads the raw span (``raw_span``) is also given the span's
+    ``extremes`` (its largest and smallest sample, from the block's own and the context's).
     """
     work = work or Workspace()
     lo, hi = block_start - ext_start, block_stop - ext_start
     # what is read of d: the block, and the peak window beyond its end (`_window_peaks`)
     needed = min(x_ext.size, hi + plan.separation)
     divisor = 1.0  # d / divisor is the detection function (`_scaled_magnitude`)
+    # the block's largest and smallest samples: the scale of digital silence (`_peak_abs`)
+    extremes = _extremes(x_ext[lo:hi])
     if getattr(detection, "raw_span", False):  # it band-passes in its own spectrum
         scaled = _scaled_magnitude(detection, onset_fraction)
+        # (it scales the span by its extremes: the block's and its context's)
+        span = _joined(extremes, _extremes(x_ext[:lo]), _extremes(x_ext[hi:]))
         d = (scaled or detection)(x_ext, plan.sampling_rate, plan=plan, needed=needed,
                                   at_start=ext_start == 0,
-                                  at_end=ext_start + x_ext.size == n_samples, work=work)
+                                  at_end=ext_start + x_ext.size == n_samples, work=work,
+                                  extremes=span)
         if scaled:
             d, divisor = d
     else:
@@ -405,7 +412,7 @@ def process_block(x_ext: np.ndarray, ext_start: int, block_start: int, block_sto
     onsets = _onsets(d, peaks, plan.onset_span, onset_fraction)
     return BlockOutput(frame_median=median.astype(np.float64), frame_mad=mad.astype(np.float64),
                        frame_flat=flat,
-                       peak_abs=_peak_abs(x_ext[lo:hi]),
+                       peak_abs=_peak_abs(x_ext[lo:hi], extremes),
                        peaks=(peaks + ext_start).astype(np.int64),
                        onsets=(onsets + ext_start).astype(np.int64),
                        values=d[peaks].astype(np.float64) / divisor)
@@ -420,12 +427,30 @@ def _scaled_magnitude(detection: Callable[..., Any], onset_fraction: float | Non
     return getattr(detection, "magnitude", None) if onset_fraction is None else None
 
 
-def _peak_abs(x: np.ndarray) -> float:
+def _peak_abs(x: np.ndarray, extremes: tuple[float, float] | None = None) -> float:
     """``float(np.max(np.abs(x)))`` (0 when empty) without the array of |x|: the larger of
-    the maximum and minus the minimum (NaN if any is; ``abs`` makes a -0.0 one 0.0)."""
+    the maximum and minus the minimum (NaN if any is; ``abs`` makes a -0.0 one 0.0).
+    `extremes`: `_extremes` of `x`, where known."""
     if x.size == 0:
         return 0.0
-    return abs(max(float(x.max()), -float(x.min())))
+    hi, lo = _extremes(x) if extremes is None else extremes
+    return abs(max(hi, -lo))
+
+
+def _extremes(x: np.ndarray) -> tuple[float, float] | None:
+    """``(float(x.max()), float(x.min()))``, None when `x` is empty."""
+    return (float(x.max()), float(x.min())) if x.size else None
+
+
+def _joined(*parts: tuple[float, float] | None) -> tuple[float, float]:
+    """The `_extremes` of the concatenation of arrays from theirs (None: an empty one; at
+    least one not), NaN both where any is NaN, as ``np.max`` and ``np.min`` of it. (Of
+    equal zeros of either sign, whichever comes first: numpy's choice may differ, which no
+    caller sees; `matched._continued` scales by their difference.)"""
+    given = [p for p in parts if p is not None]
+    if any(math.isnan(h) or math.isnan(lo) for h, lo in given):
+        return float("nan"), float("nan")
+    return max(h for h, _ in given), min(lo for _, lo in given)
 
 
 def block_spans(n_samples: int, plan: DetectorPlan) -> Iterator[tuple[int, int, int, int]]:

@@ -66,7 +66,8 @@ def slip_template(
 
 def matched_detection(x: np.ndarray, sampling_rate: float, *, plan: DetectorPlan,
                       needed: int | None = None, at_start: bool = True,
-                      at_end: bool = True, work: Workspace | None = None) -> np.ndarray:
+                      at_end: bool = True, work: Workspace | None = None,
+                      extremes: tuple[float, float] | None = None) -> np.ndarray:
     """Magnitude of the correlation of the band-passed `x` with the slip template.
 
     Scaled so that a transient ``A exp(-xi w_n t) cos(w_d t + phi)`` that matches the
@@ -97,6 +98,9 @@ def matched_detection(x: np.ndarray, sampling_rate: float, *, plan: DetectorPlan
     work : Workspace, optional
         Buffers reused from block to block (fresh ones cost a page fault per 4 KiB); the
         result then lives in one of them, valid until the next block.
+    extremes : (float, float), optional
+        ``(x.max(), x.min())`` where already known (the block engine has its block's, and
+        takes the context's: a pass over the span less).
 
     Returns
     -------
@@ -104,14 +108,16 @@ def matched_detection(x: np.ndarray, sampling_rate: float, *, plan: DetectorPlan
         Detection function, mic units, >= 0 (NaN beyond `needed` where not computed).
     """
     magnitude, divisor = matched_magnitude(x, sampling_rate, plan=plan, needed=needed,
-                                           at_start=at_start, at_end=at_end, work=work)
+                                           at_start=at_start, at_end=at_end, work=work,
+                                           extremes=extremes)
     d = np.empty(x.size) if work is None else work.array("matched", x.size)
     return np.divide(magnitude, np.float64(divisor), out=d)  # (in float64)
 
 
 def matched_magnitude(x: np.ndarray, sampling_rate: float, *, plan: DetectorPlan,
                       needed: int | None = None, at_start: bool = True,
-                      at_end: bool = True, work: Workspace | None = None
+                      at_end: bool = True, work: Workspace | None = None,
+                      extremes: tuple[float, float] | None = None,
                       ) -> tuple[np.ndarray, float]:
     """`matched_detection` as ``(m, divisor)``, ``d = m.astype(float64) / divisor``.
 
@@ -131,7 +137,7 @@ def matched_magnitude(x: np.ndarray, sampling_rate: float, *, plan: DetectorPlan
     sos_key = np.ascontiguousarray(plan.sos, dtype=np.float64).tobytes()
     left, right = plan.pad * at_start, plan.pad * at_end
     m = 2 * fft.next_fast_len((left + n + right + 1) // 2, real=True)
-    buf, scale = _continued(x, left, right, m, plan.sos.shape[0], work)
+    buf, scale = _continued(x, left, right, m, plan.sos.shape[0], work, extremes)
     head = max(0, n - h.size + 1)  # z[:head] needs y_a[:n] only: one product of spectra
     tail = head < n and (needed is None or needed > head)
     # float32 where every output is: the spectrum's (the tail's direct sum is float64)
@@ -169,16 +175,18 @@ matched_detection.magnitude = matched_magnitude  # type: ignore[attr-defined]
 
 
 def _continued(x: np.ndarray, left: int, right: int, m: int, n_sections: int,
-               work: Workspace | None = None) -> tuple[np.ndarray, float]:
+               work: Workspace | None = None, extremes: tuple[float, float] | None = None,
+               ) -> tuple[np.ndarray, float]:
     """`x` scaled into the FFT buffer of length `m`: `left` and `right` samples of
     ``sosfiltfilt``'s continuation on either side (none where 0), zeros after.
 
     The buffer holds ``(x - c) * scale``, c the mid-range of `x` and `scale` a power of two
     that brings its peak near 1: single precision then neither overflows nor loses digits
     at any mic scale (the band-pass has no gain at DC, so c changes nothing), and the
-    scaling is exact. A non-finite `x` is kept as it is, in float64.
+    scaling is exact. A non-finite `x` is kept as it is, in float64. `extremes`: ``(x.max(),
+    x.min())`` where known.
     """
-    hi, lo = float(x.max()), float(x.min())
+    hi, lo = (float(x.max()), float(x.min())) if extremes is None else extremes
     peak = (hi - lo) / 2
     if not math.isfinite(peak):
         buf = np.zeros(m)  # NaN or inf propagate as through the time-domain filter
