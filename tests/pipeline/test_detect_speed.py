@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from vag.pipeline.detect import _period_rules, _resolve
-from vag.pipeline.detectors import _engine, _running, periodic
+from vag.pipeline.detectors import _chirp, _engine, _running, periodic
 from vag.pipeline.detectors._engine import _peak_abs
 from vag.pipeline.detectors.bursts import nanmedian_rows
 
@@ -1032,3 +1032,45 @@ def test_span_extremes_from_the_block_and_its_context_change_nothing(seed):
                 want = matched_magnitude(x, 20_000.0, **kw)
             assert got[0].tobytes() == want[0].tobytes()
             assert np.float64(got[1]).tobytes() == np.float64(want[1]).tobytes()
+
+
+def _predict_plain(t, n):
+    """`_chirp._predict` as it was (from arrays)."""
+    t, n = t[-_chirp.FIT_SLIPS:], n[-_chirp.FIT_SLIPS:]
+    t0 = t[-1]
+    a, b, c = _chirp._phase_fit((t - t0).tolist(), (n - n[-1]).tolist())
+    if t.size < 3:
+        return float(t0 + 1.0 / b) if b > 0 else np.nan
+    c0 = c - 1.0
+    if b <= 0:
+        return np.nan
+    if abs(a) < 1e-12:
+        return float(t0 - c0 / b)
+    disc = b * b - 4 * a * c0
+    if disc < 0:
+        return np.nan
+    root = (-b + np.sqrt(disc)) / (2 * a)
+    return float(t0 + root) if root > 0 else np.nan
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_chirp_prediction_from_lists_equals_what_it_replaces(seed):
+    """`_predict` on the tracker's lists (numpy floats and floats, slot numbers as ints)
+    gives the bits it gave on arrays of them: chirps of 2-8 slips, accelerating, slowing or
+    not, anywhere in an hour, times on a sample grid (coincident ones too)."""
+    rng = np.random.default_rng(seed)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # (polyfit's rank warning for coincident times)
+        for _ in range(2000):
+            k = int(rng.integers(2, 9))
+            gaps = rng.uniform(0.004, 0.05) * (1 + rng.normal(0, 0.1, k)) * np.linspace(
+                1, rng.uniform(0.6, 1.4), k)
+            t = np.cumsum(np.abs(gaps)) + rng.uniform(0, 3600)
+            if rng.random() < 0.3:
+                t = np.round(t * 2000) / 2000
+            n = np.cumsum(rng.integers(1, 3, k))
+            listed = [x if rng.random() < 0.5 else float(x) for x in t]
+            want = _predict_plain(t, n.astype(float))
+            got = _chirp._predict(listed, n.tolist())
+            assert type(got) is type(want) or (np.isnan(got) and np.isnan(want))
+            assert np.float64(got).tobytes() == np.float64(want).tobytes()

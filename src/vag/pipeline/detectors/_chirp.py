@@ -36,7 +36,7 @@ It then adds the slips that no burst has: before, between and after the bursts i
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 
 import numpy as np
 from scipy.stats import poisson
@@ -81,24 +81,25 @@ MIN_SURPRISE = 4.0
 MAX_CROWDING = 0.01
 
 
-def _predict(t: np.ndarray, n: np.ndarray) -> float:
-    """Time of slip n[-1] + 1 from a phase quadratic in time fitted to the last slips."""
+def _predict(t: Sequence[float], n: Sequence[float]) -> float:
+    """Time of slip n[-1] + 1 from a phase quadratic in time fitted to the last slips
+    (lists or arrays; in Python floats, a few steps per chirp: no arrays to make)."""
     t, n = t[-FIT_SLIPS:], n[-FIT_SLIPS:]
-    t0 = t[-1]
-    a, b, c = _phase_fit((t - t0).tolist(), (n - n[-1]).tolist())
-    if t.size < 3:
-        return float(t0 + 1.0 / b) if b > 0 else np.nan
+    t0, n0 = float(t[-1]), float(n[-1])
+    a, b, c = _phase_fit([float(v) - t0 for v in t], [float(v) - n0 for v in n])
+    if len(t) < 3:
+        return t0 + 1.0 / b if b > 0 else np.nan
     # a x^2 + b x + c0 = 1 (the next slip), the root after t0
     c0 = c - 1.0
     if b <= 0:
         return np.nan
     if abs(a) < 1e-12:
-        return float(t0 - c0 / b)
+        return t0 - c0 / b
     disc = b * b - 4 * a * c0
     if disc < 0:
         return np.nan
-    root = (-b + np.sqrt(disc)) / (2 * a)
-    return float(t0 + root) if root > 0 else np.nan
+    root = (-b + math.sqrt(disc)) / (2 * a)
+    return t0 + root if root > 0 else np.nan
 
 
 def _phase_fit(x: list[float], y: list[float]) -> tuple[float, float, float]:
@@ -151,7 +152,7 @@ def _track(first: int, second: int, third: int, pt: np.ndarray, min_period_s: fl
     kinds = [True, True]  # per slot in `widths`: found (True) or inferred
     misses = 0
     while True:
-        nxt = _predict(np.array(t), np.array(n, dtype=float))
+        nxt = _predict(t, n)
         if not np.isfinite(nxt):
             break
         period = nxt - t[-1]

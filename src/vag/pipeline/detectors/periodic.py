@@ -189,9 +189,10 @@ def local_periods(gaps: np.ndarray, rules: PeriodRules) -> np.ndarray:
     # every gap's window at once, NaN-padded at the ends to 2 WINDOW_GAPS + 1; its median
     # from the sorted row (NaN sorts last; `np.median` of the window to the bit)
     padded = np.concatenate((np.full(WINDOW_GAPS, np.nan), gaps, np.full(WINDOW_GAPS, np.nan)))
-    windows = np.lib.stride_tricks.as_strided(padded, (n, 2 * WINDOW_GAPS + 1),
-                                              (padded.itemsize, padded.itemsize),
-                                              writeable=False)
+    # (a strided view, read only; `as_strided` costs as much as the median below)
+    windows = np.ndarray((n, 2 * WINDOW_GAPS + 1), buffer=padded,
+                         strides=(padded.itemsize, padded.itemsize))
+    windows.flags.writeable = False
     i = np.arange(n)
     size = np.minimum(i, WINDOW_GAPS) + np.minimum(n - 1 - i, WINDOW_GAPS) + 1
     ordered = np.sort(windows, axis=1)
@@ -658,8 +659,10 @@ def _on_grid_slips(members: list[tuple[float, int]], rules: PeriodRules, *,
 def _in_order(t: np.ndarray, c: np.ndarray) -> bool:
     """Whether slips of times `t` and candidates `c` are in the order `sorted` gives their
     (time, candidate) pairs (by time, then candidate; a NaN time: no)."""
-    dt = np.diff(t)
-    return bool(np.all((dt > 0) | ((dt == 0) & (np.diff(c) >= 0))))
+    dt = t[1:] - t[:-1]
+    if (dt > 0).all():  # (the usual case: no two slips at one time)
+        return True
+    return bool(np.all((dt > 0) | ((dt == 0) & (c[1:] >= c[:-1]))))
 
 
 def _off_grid_runs(members: list[tuple[float, int]], times: np.ndarray, weak: np.ndarray,
