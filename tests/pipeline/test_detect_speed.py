@@ -1074,3 +1074,67 @@ def test_chirp_prediction_from_lists_equals_what_it_replaces(seed):
             got = _chirp._predict(listed, n.tolist())
             assert type(got) is type(want) or (np.isnan(got) and np.isnan(want))
             assert np.float64(got).tobytes() == np.float64(want).tobytes()
+
+
+def _sparse_beside_plain(bursts, counted, weak_s, rules):
+    """`periodic._sparse_beside` as it was (every burst's slips read first)."""
+    out = [False] * len(bursts)
+    big = [len(b) > 2 * periodic.WINDOW_GAPS + 1 for b in bursts]
+    for n, (members, kind) in enumerate(zip(bursts, counted, strict=True)):
+        c = periodic.slip_candidates(members)
+        if (kind == "events" or len(members) > periodic.WINDOW_GAPS or len(members) < 2
+                or np.any(c < 0)):
+            continue
+        t = periodic.slip_times(members)
+        for m, after in ((n - 1, True), (n + 1, False)):
+            if not (0 <= m < len(bursts) and big[m]):
+                continue
+            train = periodic.slip_times(bursts[m])[periodic.slip_candidates(bursts[m]) >= 0]
+            train = train[-periodic.WINDOW_GAPS - 1:] if after else train[:periodic.WINDOW_GAPS + 1]
+            if (t[0] - train[-1] if after else train[0] - t[-1]) > rules.max_gap_s:
+                continue
+            p, first, last, _ = periodic._fitted_grid(train, weak_s, rules)
+            if not np.isfinite(p):
+                continue
+            # the piece's phase on the train's grid (circular mean over its slips)
+            phase = np.angle(np.mean(np.exp(2j * np.pi * (t - (last if after else first)) / p)))
+            if abs(phase) / (2 * np.pi) <= periodic.OFF_GRID:
+                continue
+            gaps = np.diff(t)
+            k = np.maximum(np.rint(gaps / p), 1).astype(int)
+            if np.mean(k) < periodic.SPARSE_GAP:
+                continue
+            slots = np.concatenate([t[i] + gaps[i] * np.arange(1, k[i]) / k[i]
+                                    for i in range(gaps.size)])
+            w = min(rules.slot_tolerance_s, rules.period_tolerance * p)
+            held = periodic._held(weak_s, slots, w)
+            seen = held | ~periodic._held(weak_s, slots, rules.min_period_s)
+            if np.sum(held) < rules.min_found_fraction * np.sum(seen):
+                out[n] = True
+                break
+    return out
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_sparse_beside_equals_what_it_replaces(seed):
+    """`_sparse_beside` (a burst's slips read only where it is short) as before: trains
+    with short pieces of 2-8 slips next to them, on the train's grid or off it, sparse or
+    not, counted by events or by period, some with inferred slips."""
+    rng = np.random.default_rng(seed)
+    rules = _period_rules(_resolve(["envelope", "matched"][seed % 2], {}))
+    for _ in range(30):
+        t, weak_s = _train_ends(rng)
+        period = float(np.median(np.diff(t))) if t.size > 1 else 0.01
+        bursts, at = [], float(rng.uniform(0, 100))
+        for _ in range(int(rng.integers(1, 6))):
+            n = int(rng.choice([2, 3, 5, 8, 9, 20, 40]))
+            gaps = period * rng.choice([1, 1, 2, 3], n) * (1 + rng.normal(0, 0.02, n))
+            times = at + np.cumsum(gaps)
+            cands = rng.integers(0, 10_000, n)
+            cands[rng.random(n) < 0.05] = -1
+            bursts.append(list(zip(times.tolist(), cands.tolist(), strict=True)))
+            at = float(times[-1]) + period * float(rng.choice([1.0, 2.5, 4.3, 30.0]))
+        counted = [str(rng.choice(["events", "period", "periodicity"])) for _ in bursts]
+        weak = np.sort(np.concatenate((weak_s, rng.uniform(0, at + 1, 50))))
+        assert (periodic._sparse_beside(bursts, counted, weak, rules)
+                == _sparse_beside_plain(bursts, counted, weak, rules))

@@ -1094,8 +1094,10 @@ def _sparse_beside(bursts: list[list[tuple[float, int]]], counted: list[str],
     out = [False] * len(bursts)
     big = [len(b) > 2 * WINDOW_GAPS + 1 for b in bursts]
     for n, (members, kind) in enumerate(zip(bursts, counted, strict=True)):
+        if kind == "events" or len(members) > WINDOW_GAPS or len(members) < 2:
+            continue  # (before reading the slips: most bursts are long trains)
         c = slip_candidates(members)
-        if kind == "events" or len(members) > WINDOW_GAPS or len(members) < 2 or np.any(c < 0):
+        if np.any(c < 0):
             continue
         t = slip_times(members)
         for m, after in ((n - 1, True), (n + 1, False)):
