@@ -1138,3 +1138,31 @@ def test_sparse_beside_equals_what_it_replaces(seed):
         weak = np.sort(np.concatenate((weak_s, rng.uniform(0, at + 1, 50))))
         assert (periodic._sparse_beside(bursts, counted, weak, rules)
                 == _sparse_beside_plain(bursts, counted, weak, rules))
+
+
+def _best_in_slot_plain(expected, window_s, times, weak, scores, floor=-np.inf):
+    """`periodic._best_in_slot` as it was (the gated times gathered twice)."""
+    lo = np.searchsorted(times[weak], expected - window_s, side="left")
+    hi = np.searchsorted(times[weak], expected + window_s, side="right")
+    if hi <= lo:
+        return -1
+    idx = weak[lo:hi]
+    best = int(idx[np.argmax(scores[idx])])
+    return best if scores[best] > floor else -1
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_best_in_slot_equals_what_it_replaces(seed):
+    """`_best_in_slot` as before: slots on the candidates' grid (bounds hit exactly), empty,
+    ties of scores, a floor above some."""
+    rng = np.random.default_rng(seed)
+    for _ in range(300):
+        times = np.sort(np.round(rng.uniform(0, 2, int(rng.integers(0, 200))), 4))
+        scores = np.round(rng.uniform(0, 10, times.size), 1)
+        weak = np.flatnonzero(scores > rng.uniform(0, 5))
+        expected = float(rng.choice(times)) if times.size and rng.random() < 0.5 else float(
+            rng.uniform(0, 2))
+        window = float(rng.choice([0.0, 0.0005, 0.0015, 0.01]))
+        floor = float(rng.choice([-np.inf, 5.0]))
+        assert (periodic._best_in_slot(expected, window, times, weak, scores, floor)
+                == _best_in_slot_plain(expected, window, times, weak, scores, floor))

@@ -271,8 +271,9 @@ def _best_in_slot(expected: float, window_s: float, times: np.ndarray, weak: np.
                   scores: np.ndarray, floor: float = -np.inf) -> int:
     """The best-scoring gated candidate within `window_s` of `expected` (scoring above
     `floor`), or -1."""
-    lo = np.searchsorted(times[weak], expected - window_s, side="left")
-    hi = np.searchsorted(times[weak], expected + window_s, side="right")
+    weak_s = times[weak]  # (once: `weak` holds thousands)
+    lo = np.searchsorted(weak_s, expected - window_s, side="left")
+    hi = np.searchsorted(weak_s, expected + window_s, side="right")
     if hi <= lo:
         return -1
     idx = weak[lo:hi]
