@@ -1304,12 +1304,13 @@ def _frame_periods(t: np.ndarray, lo: np.ndarray, hi: np.ndarray, rules: PeriodR
 
     A frame's search is a few dozen numpy calls on a few dozen peaks (~50 us, whatever its
     size): the frames of a stream one after another in the same calls cost a fraction of
-    that each. As many frames at a time as hold at most `LAGS_AT_ONCE` lags (8 per peak;
-    at least one frame).
+    that each. As many frames at a time as hold at most `LAGS_AT_ONCE` lags (8 per peak,
+    and one more per frame: the frames' number in a key of `_some_frame_periods` stays far
+    below where its rounding reaches the margin there; at least one frame).
     """
     lo, hi = np.asarray(lo, dtype=np.int64), np.asarray(hi, dtype=np.int64)
     n = np.maximum(hi - lo, 0)
-    lags = (8 * n).tolist()
+    lags = (8 * n + 1).tolist()
     out: list[tuple[float, float]] = []
     a = 0
     while a < n.size:
@@ -1359,7 +1360,9 @@ def _some_frame_periods(t: np.ndarray, lo: np.ndarray, n: np.ndarray, hi: np.nda
         return out
     tol = np.minimum(rules.slot_tolerance_s, rules.period_tolerance * cand)
     # every lag near a candidate: the lags sorted by frame and value (one key, its rounding
-    # far below `margin`), a candidate's from those within its tolerance and the margin
+    # far below `margin`), a candidate's from those within its tolerance and the margin (a
+    # lag of another frame that lands there is more than `offset` from the candidate: no
+    # hit)
     margin = 1e-9
     offset = 2 * (limit + rules.slot_tolerance_s) + 1.0
     key = v + v_frame * offset
