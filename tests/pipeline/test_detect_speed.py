@@ -1166,3 +1166,29 @@ def test_best_in_slot_equals_what_it_replaces(seed):
         floor = float(rng.choice([-np.inf, 5.0]))
         assert (periodic._best_in_slot(expected, window, times, weak, scores, floor)
                 == _best_in_slot_plain(expected, window, times, weak, scores, floor))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_tidy_with_the_slips_given_equals_it_reading_them(seed):
+    """`_tidy` given some bursts' slip arrays (those `track_bursts` has from the edges)
+    returns what it returns reading every burst's list, with a memo or none, cut or not."""
+    rng = np.random.default_rng(seed)
+    rules = _period_rules(_resolve(["envelope", "matched"][seed % 2], {}))
+    for _ in range(10):
+        bursts, counted, pool = [], [], []
+        for _ in range(int(rng.integers(1, 4))):
+            members, times, scores = _untidy_burst(rng)
+            bursts.append(sorted(members))
+            counted.append(str(rng.choice(["events", "period", "periodicity"])))
+            pool.append((times, scores))
+        times, scores = pool[0]  # (the candidates of the first; the others' ids index them)
+        bursts = [[(t, c if c < times.size else -1) for t, c in b] for b in bursts]
+        weak = np.flatnonzero(scores > rules.gate)
+        given = [(periodic.slip_times(b), periodic.slip_candidates(b)) if rng.random() < 0.6
+                 else None for b in bursts]
+        for split in (True, False):
+            want = periodic._tidy(bursts, counted, times, weak, scores, rules, split=split,
+                                  memo={})
+            for memo in ({}, None):
+                assert periodic._tidy(bursts, counted, times, weak, scores, rules,
+                                      split=split, memo=memo, slips=given) == want

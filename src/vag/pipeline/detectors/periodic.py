@@ -380,14 +380,15 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
     edge = np.flatnonzero(scores > rules.edge_gate)
     # edges (beyond a train's end only stronger peaks: a background peak a period on is
     # the commonest false event), then merge what overlaps
+    known: list[_Slips | None] = []  # (the slips of each burst no edge extends, for `_tidy`)
     for n, members in enumerate(bursts):
         ts = slip_times(members)
         gaps = np.diff(ts)
         p_start, p_end = median(gaps[:WINDOW_GAPS]), median(gaps[-WINDOW_GAPS:])
         before = bursts[n - 1][-1][0] if n else span_s[0]
         after = bursts[n + 1][0][0] if n + 1 < len(bursts) else span_s[1]
-        found = slip_candidates(members)
-        found = found[found >= 0]
+        cs = slip_candidates(members)
+        found = cs[cs >= 0]
         head = _extend(ts[0], p_start, -1, max(before, ts[0] - rules.max_gap_s), times, edge,
                        scores, rules, _edge_floor(scores, found[:WINDOW_GAPS]))
         tail = _extend(ts[-1], p_end, +1, min(after, ts[-1] + rules.max_gap_s), times, edge,
@@ -395,8 +396,9 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
         if (head or tail) and counted[n] == "events":
             counted[n] = "period"
         bursts[n] = head[::-1] + members + tail
+        known.append(None if head or tail else (ts, cs))
     bursts, counted = _merge(*_tidy(bursts, counted, times, weak, scores, rules, split=True,
-                                    memo=memo))
+                                    memo=memo, slips=known))
     bursts, counted = _join(bursts, counted, times, weak, scores, rules)
     bursts, counted = _tidy(bursts, counted, times, weak, scores, rules, split=False,
                             memo=memo)
@@ -451,26 +453,31 @@ def _covered(bursts: list[list[tuple[float, int]]], counted: list[str], times: n
 
 def _tidy(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.ndarray,
           weak: np.ndarray, scores: np.ndarray, rules: PeriodRules, *, split: bool,
-          memo: dict | None = None) -> tuple[list[list[tuple[float, int]]], list[str]]:
+          memo: dict | None = None, slips: list[_Slips | None] | None = None,
+          ) -> tuple[list[list[tuple[float, int]]], list[str]]:
     """Each burst without its off-grid slips (`_on_grid`), cut where it loses its period
     (`_split_off_period`, with `split`; not a regular run of events, a train as it stands),
     its ends trimmed (`_trim`); pieces of fewer than ``min_burst_events`` dropped. `memo`:
     each burst's pieces by its slips, kind and whether it is cut, kept and looked up there
     (a burst is tidied on its own; `_covered` tidies most bursts as `track_bursts` does
-    next, and a regular run that comes out as it went in is tidied again as it was)."""
+    next, and a regular run that comes out as it went in is tidied again as it was).
+    `slips`: per burst, its slips' times and candidates where known (else None)."""
     out: list[list[tuple[float, int]]] = []
     kinds: list[str] = []
     weak_s = times[weak]
-    for members, kind in zip(bursts, counted, strict=True):
+    for members, kind, given in zip(bursts, counted, slips or [None] * len(bursts),
+                                    strict=True):
         cut = split and kind != "events"  # (a regular run of events is never cut)
         # (the slips' bytes: a tuple of them would keep every slip of every burst alive,
         # +45 MB on a 2 h session)
-        slips = (slip_times(members), slip_candidates(members)) if memo is not None else None
-        key = (slips[0].tobytes(), slips[1].tobytes(), kind, cut) if slips else None
+        arrays = given
+        if arrays is None and memo is not None:
+            arrays = (slip_times(members), slip_candidates(members))
+        key = (arrays[0].tobytes(), arrays[1].tobytes(), kind, cut) if memo is not None else None
         kept = memo.get(key) if memo is not None else None
         if kept is None:
             kept = _tidy_one(members, times, weak, weak_s, scores, rules, split=cut,
-                             memo=memo, slips=slips)
+                             memo=memo, slips=arrays)
             if memo is not None:
                 memo[key] = kept
         out += [list(q) for q in kept]
