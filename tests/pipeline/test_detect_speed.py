@@ -1192,3 +1192,78 @@ def test_tidy_with_the_slips_given_equals_it_reading_them(seed):
             for memo in ({}, None):
                 assert periodic._tidy(bursts, counted, times, weak, scores, rules,
                                       split=split, memo=memo, slips=given) == want
+
+
+def _join_plain(bursts, counted, times, weak, scores, rules):
+    """`periodic._join` as it was (a grid fitted at every pair of trains)."""
+    if not bursts:
+        return bursts, counted
+    weak_s = times[weak]
+    sparse = periodic._sparse_beside(bursts, counted, weak_s, rules)
+    bursts = [b for b, x in zip(bursts, sparse, strict=True) if not x]
+    counted = [k for k, x in zip(counted, sparse, strict=True) if not x]
+    if not bursts:
+        return bursts, counted
+    out, kinds = [sorted(bursts[0])], [counted[0]]
+    for members, kind in zip(bursts[1:], counted[1:], strict=True):
+        members = sorted(members)
+        prev = out[-1]
+        t0 = [m[0] for m in prev[-periodic.WINDOW_GAPS - 1:] if m[1] >= 0]
+        t1 = [m[0] for m in members[:periodic.WINDOW_GAPS + 1] if m[1] >= 0]
+        p0, _, end0, half0 = periodic._fitted_grid(t0, weak_s, rules)
+        p1, start1, _, half1 = periodic._fitted_grid(t1, weak_s, rules)
+        k = periodic._whole_periods(members[0][0] - prev[-1][0], p0, p1, rules,
+                           w0=periodic._period_weight(t0, p0), w1=periodic._period_weight(t1, p1))
+        if k:
+            bridge = periodic._fill(prev[-1][0], members[0][0], k, times, weak, scores, rules)
+            out[-1] = prev + bridge + members
+            kinds[-1] = max(kinds[-1], kind, key=periodic._RANK.get)
+        elif len(prev) > 2 * periodic.WINDOW_GAPS + 1 and periodic._off_phase(
+                members, end0, p0, half0, rules):
+            continue  # a fragment off the phase of the train before it
+        elif len(members) > 2 * periodic.WINDOW_GAPS + 1 and periodic._off_phase(
+                prev, start1, p1, half1, rules, after=False):
+            out[-1], kinds[-1] = members, kind  # ... of the train after it
+        else:
+            out.append(members)
+            kinds.append(kind)
+    return out, kinds
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_join_without_grids_for_trains_far_apart_equals_what_it_replaces(seed):
+    """`_join` (no grid fitted between two long trains farther apart than any period of
+    theirs could bridge, `_beyond_join`) as before: trains of 2-60 slips (slots missed,
+    jitter, a period step), apart by 0.5-30 of their periods or seconds, short pieces
+    among them, some inferred slips; the bound is never below a gap that joins."""
+    rng = np.random.default_rng(seed)
+    rules = _period_rules(_resolve(["envelope", "matched"][seed % 2], {}))
+    for _ in range(20):
+        period = rng.uniform(0.004, 0.03)
+        bursts, at = [], float(rng.uniform(0, 100))
+        for _ in range(int(rng.integers(1, 6))):
+            n = int(rng.choice([2, 5, 8, 9, 12, 30, 60]))
+            gaps = (period * rng.choice([1, 1, 1, 2, 3], n) * (1 + rng.normal(0, 0.02, n))
+                    * rng.choice([1.0, 1.0, 0.7]))
+            t = at + np.cumsum(gaps)
+            cands = np.arange(n) + 1000 * len(bursts)
+            cands[rng.random(n) < 0.05] = -1
+            bursts.append(list(zip(t.tolist(), cands.tolist(), strict=True)))
+            at = float(t[-1]) + period * float(rng.choice([0.5, 1.0, 2.0, 4.0, 7.5, 9.0, 30.0,
+                                                           300.0]))
+        counted = [str(rng.choice(["events", "period", "periodicity"])) for _ in bursts]
+        times = np.sort(np.concatenate([[m[0] for m in b] for b in bursts]
+                                       + [rng.uniform(0, at + 1, 200)]))
+        scores = rng.uniform(3, 12, times.size)
+        weak = np.flatnonzero(scores > rules.gate)
+        assert (periodic._join(bursts, counted, times, weak, scores, rules)
+                == _join_plain(bursts, counted, times, weak, scores, rules))
+        for b0, b1 in itertools.pairwise(bursts):  # (the bound's own claim)
+            t0 = [m[0] for m in b0[-periodic.WINDOW_GAPS - 1:] if m[1] >= 0]
+            t1 = [m[0] for m in b1[:periodic.WINDOW_GAPS + 1] if m[1] >= 0]
+            p0 = periodic._fitted_grid(t0, times[weak], rules)[0]
+            p1 = periodic._fitted_grid(t1, times[weak], rules)[0]
+            longest = periodic._beyond_join(t0, t1, rules) / (
+                (rules.max_missed + 1.5) * 1.01)
+            for p in (p0, p1):
+                assert not p > longest

@@ -1035,6 +1035,11 @@ def _join(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.n
         prev = out[-1]
         t0 = [m[0] for m in prev[-WINDOW_GAPS - 1:] if m[1] >= 0]
         t1 = [m[0] for m in members[:WINDOW_GAPS + 1] if m[1] >= 0]
+        if (len(prev) > WINDOW_GAPS and len(members) > WINDOW_GAPS and members[0][0]
+                - prev[-1][0] > _beyond_join(t0, t1, rules)):
+            out.append(members)  # (as below: no grid to fit)
+            kinds.append(kind)
+            continue
         p0, _, end0, half0 = _fitted_grid(t0, weak_s, rules)
         p1, start1, _, half1 = _fitted_grid(t1, weak_s, rules)
         k = _whole_periods(members[0][0] - prev[-1][0], p0, p1, rules,
@@ -1052,6 +1057,21 @@ def _join(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.n
             out.append(members)
             kinds.append(kind)
     return out, kinds
+
+
+def _beyond_join(t0: list[float], t1: list[float], rules: PeriodRules) -> float:
+    """A gap (s) beyond which `_join` joins no trains whose found end slips are at times
+    `t0` and `t1`, with no grid fitted: more than ``max_missed_slips`` + 1.5 of the longest
+    gap between those slips (1 % over it, for rounding). The period `_fitted_grid` fits
+    over slips is at most their longest gap (the harmonic period is a median of gaps over
+    whole numbers; the least-squares slope over their slot numbers, a weighted mean of the
+    slopes between pairs of slips, each at most the longest gap; the octave below half of
+    it), and so is `_whole_periods`' weighted mean of two, so such a gap is more than
+    ``max_missed_slips`` + 1.5 periods: no whole number it accepts. Between two trains
+    longer than `WINDOW_GAPS` slips `_off_phase` looks at neither (the trains of a motion
+    are seconds apart: most pairs)."""
+    longest = max((b - a for t in (t0, t1) for a, b in itertools.pairwise(t)), default=0.0)
+    return (rules.max_missed + 1.5) * 1.01 * longest
 
 
 def _off_phase(fragment: list[tuple[float, int]], end: float, period: float, half: float,
