@@ -1692,7 +1692,10 @@ def _anchored_stretches(gated_s: np.ndarray, rules: PeriodRules,
     not (a speed step, a few missed slips). A frame needs ``periodicity_min_events`` // 2
     gated peaks; it may hold any number of seeds (those above the periodicity gate: a
     frame where they showed no period for `_frame_period`, a multiple of it, is measured
-    again here).
+    again here). What every walk measures before it takes a frame (its edge's lag search,
+    its first two frames' searches and shares of the edge's period) is measured for all
+    walks at once first (`_walk_measures`): a frame's measure is a few dozen numpy calls
+    on a few dozen peaks, and most walks take no frame.
 
     Only from a burst: the background's gated peaks (4 sds) share some lag by chance, and
     a stretch started anywhere makes false trains of them (branch issue-13q: a false
