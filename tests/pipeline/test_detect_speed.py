@@ -397,6 +397,7 @@ def _tidy_one_before(members, times, weak, weak_s, scores, rules, *, split):
     """`periodic._tidy_one` as it was: each step reads the slips from its list."""
     members, period = periodic._on_grid(members, rules)
     members = periodic._off_grid_runs(members, times, weak, scores, rules, period=period)
+    members = periodic._shifted_runs(members, times, weak, scores, rules)
     pieces = _split_off_period_before(members, rules) if split else [members]
     pieces = [periodic._off_grid_ends(q, weak_s, rules) for piece in pieces
               for q in periodic._refit_inferred(piece, times, weak, weak_s, scores, rules)]

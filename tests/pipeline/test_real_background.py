@@ -533,3 +533,134 @@ SPARSE_PIECES = [("novag17", 5.0, 1.3131756572635203), ("abvag17", 5.0, 0.316552
 @pytest.mark.parametrize(("name", "velocity_mm_s", "start_s"), SPARSE_PIECES)
 def test_a_sparse_piece_of_background_before_a_train_is_no_burst(name, velocity_mm_s, start_s):
     _assert_no_false_event(*_injected_run(name, velocity_mm_s, start_s, 3.0), recall=0.94)
+
+
+# A strong peak hides the weaker ones near it: a candidate is the largest peak within
+# min_separation_ms, and no bump on a larger peak's flank beyond that (`_window_peaks`).
+# The flank falls as exp(-|dt| / decay) of the template's decay, so a slip as strong as
+# the train's does not show within `periodic._shadow` of a peak `ratio` times stronger.
+# Measured (20 kHz, one-sample steps, ratios 1.5-30; the reach 5.09-13.14 ms): after the
+# peak the slip shows from 4.10-12.25 ms (envelope) and 5.25-13.90 ms (matched), within
+# 0.99 ms of the reach; before it from 4.25-7.00 ms and 5.60-11.80 ms.
+@pytest.mark.parametrize("method", ["envelope", "matched"])
+@pytest.mark.parametrize("ratio", [1.5, 3.0, 10.0, 30.0])
+def test_a_slip_shows_beside_a_stronger_peak_from_the_edge_of_its_shadow(method, ratio):
+    from vag.pipeline.detect import _period_rules, _resolve
+    from vag.pipeline.detectors.periodic import _shadow
+
+    rules = _period_rules(_resolve(method, {}))
+    reach = float(_shadow(np.array([10.0 * ratio]), 10.0, rules)[0])
+    rate = 20_000.0
+    w, xi = PARAMS.natural_frequency_rad_s, PARAMS.damping_ratio  # the template's
+    k = np.arange(round(0.04 * rate)) / rate
+    shape = np.exp(-xi * w * k) * np.cos(w * np.sqrt(1 - xi**2) * k)
+
+    def first_shown(before: bool) -> float:
+        """The least distance (s, in 0.25 ms steps from 2 ms inside the reach) at which
+        the slip is found."""
+        for dt in reach + np.arange(-0.002, 0.0041, 0.00025):
+            x = 1e-4 * np.random.default_rng(0).standard_normal(round(0.2 * rate))
+            big = round(0.08 * rate)
+            slip = big + round((-dt if before else dt) * rate)
+            x[big:big + shape.size] += ratio * shape
+            x[slip:slip + shape.size] += shape
+            if np.any(np.abs(detect_slips(x, rate, method=method).times_s - slip / rate)
+                      < 0.001):
+                return float(dt)
+        return np.inf
+
+    # after the peak, for both detectors: from the reach, within 1 ms (measured: 0.99 ms at
+    # most) and the scan's 0.25 ms step
+    assert abs(first_shown(before=False) - reach) <= 0.00125
+    # before it the matched filter's flank is much the same (the template's autocorrelation
+    # is symmetric); the Hilbert envelope rises within the onset, so its shadow before a
+    # peak is shorter: the reach is an upper bound there (a slot taken as masked that may
+    # not be: no evidence asked where there could be some)
+    shown = first_shown(before=True)
+    assert shown <= reach + 0.00125
+    if method == "matched":
+        assert shown >= reach - 0.0015  # (measured: 1.34 ms inside it at most)
+
+
+# Runs of benchmarks/eval_real_background.py (`--seed 0`, 3 dB) with false events inside
+# a regular train. novag48 at 3.5 mm/s: a slip on a background transient of the recording
+# (80 noise sds) gave one peak 2.1 ms off the grid, and the slot after it lay in that
+# peak's shadow (no weaker peak can show there): 1.22 and 1.67 local periods in gaps of
+# whole samples at 2 kHz, 1.27 and 1.73 of the stretch's own; 2 false events before
+# (`periodic._off_grid_runs` with `_shadow`). abvag24 at 2.5 mm/s: three background events
+# 2.0-2.7 ms late, one period apart, chained into the train while its own slip between
+# them (20 sds, on the grid) was left out; 4 false events before (`_shifted_runs`).
+def test_a_slip_on_a_strong_background_peak_is_put_back_on_the_grid():
+    _assert_no_false_event(*_injected_run("novag48", 3.5, 0.3512871931271653, 3.0),
+                           recall=0.95)
+
+
+def test_background_events_shifted_off_the_grid_are_no_run_of_the_train():
+    false, ev, inj = _injected_run("abvag24", 2.5, 0.9030418036862597, 3.0)
+    assert int(false.sum()) == 0, ev.times_s[false]
+    # the train's own slip between them, 20 noise sds on the grid, is one of its slips now
+    truth = inj.breakaway_s
+    own = truth[np.argmin(np.abs(truth - 1.7396))]
+    assert np.any(ev.in_burst & (np.abs(ev.times_s - own) <= 0.0005) & ~ev.inferred)
+    # (the train is counted 9 short, as before: its missed slips elsewhere)
+
+
+def test_shifted_runs_put_a_run_of_background_events_back_on_the_grid():
+    from vag.pipeline.detectors.periodic import _shifted_runs
+
+    rules = _rules()
+    period = 0.01133  # 2.5 mm/s
+    slips = 1.0 + period * np.arange(30)
+    # slips 11-15 missed; background events 2.3 ms late in slots 11, 12 and 15 (one period
+    # apart), and slip 13 found but left out of the burst
+    late = slips[[11, 12, 15]] + 0.0023
+    times = np.sort(np.concatenate((np.delete(slips, [11, 12, 14, 15]), late)))
+    scores = np.full(times.size, 12.0)
+    scores[np.isin(times, slips[13])] = 20.0
+    weak = np.flatnonzero(scores > rules.gate)
+    members = [(float(t), n) for n, t in enumerate(times) if t != slips[13]]
+    out = _shifted_runs(members, times, weak, scores, rules)
+    t_out = np.array([m[0] for m in out])
+    assert not np.any(np.isin(late, t_out))
+    assert t_out.size == slips.size
+    assert np.abs(t_out - slips).max() <= 0.0002
+    assert [m[1] < 0 for m in out].count(True) == 4  # slips 11, 12, 14, 15; 13 found
+    # a run that is the train's own phase moving (its period changing for good) stays
+    drift = np.sort(np.concatenate((slips[:12], slips[12:] + 0.0023)))
+    members = [(float(t), n) for n, t in enumerate(drift)]
+    s2 = np.full(drift.size, 12.0)
+    assert _shifted_runs(members, drift, np.arange(drift.size), s2, rules) == members
+    # and without the grid's evidence (no peak in the slots the run does not mask) too
+    times3 = np.sort(np.concatenate((np.delete(slips, [11, 12, 13, 14, 15]), late)))
+    members = [(float(t), n) for n, t in enumerate(times3)]
+    s3 = np.full(times3.size, 12.0)
+    assert _shifted_runs(members, times3, np.arange(times3.size), s3, rules) == members
+
+
+def test_octave_above_triples_a_period_whose_slots_off_every_third_are_the_backgrounds():
+    from vag.pipeline.detectors.periodic import _octave_above
+
+    rules = _rules()
+    rng = np.random.default_rng(6)
+    period = 0.01744  # 1.5 mm/s
+    slips = 1.0 + period * np.arange(40) + rng.uniform(-0.0003, 0.0003, 40)
+    found = np.sort(np.delete(slips, [5, 17, 30]))
+    # the recording's events a third and two thirds of a period after a few slips
+    stray = np.concatenate([slips[[8, 20]] + period / 3, slips[[12, 25]] + 2 * period / 3])
+    t = np.sort(np.concatenate((found, stray)))
+    # numbered on P / 3, the slots off every third hold only the strays: the period is P
+    assert _octave_above(t, t, rules, period=period / 3) == pytest.approx(period, rel=0.01)
+    # a train of that third of the period stays, found in any of its slots
+    third = 1.0 + period / 3 * np.arange(120)
+    kept = np.sort(rng.choice(third, 80, replace=False))
+    assert _octave_above(kept, kept, rules, period=period / 3) == pytest.approx(
+        period / 3, rel=0.01)
+
+
+# A run of benchmarks/eval_real_background.py (`--seed 0`, 1.5 mm/s, 0 dB): the found
+# gaps next to a run of inferred slips, with the recording's events among them, took a
+# harmonic period of a third of the train's, and the run was re-filled with five slips in
+# two periods (4 false events before; `periodic._octave_above`'s twelfth).
+def test_no_slips_are_inferred_on_a_third_of_the_period():
+    false, ev, _ = _injected_run("novag35", 1.5, 1.593227429110304, 0.0)
+    assert int(false.sum()) == 0, ev.times_s[false]

@@ -272,7 +272,8 @@ def _period_rules(p: DetectSection) -> PeriodRules:
         periodicity_gate=p.periodicity_gate_sigma,
         periodicity_window_s=p.periodicity_window_s,
         periodicity_min_events=p.periodicity_min_events,
-        periodicity_min_fraction=p.periodicity_min_fraction)
+        periodicity_min_fraction=p.periodicity_min_fraction,
+        decay_s=1.0 / (p.template_damping_ratio * 2 * math.pi * p.template_frequency_hz))
 
 
 def _bursts(tracked: TrackedEvents) -> Bursts:

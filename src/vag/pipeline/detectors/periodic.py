@@ -51,6 +51,7 @@ reading gives the same result bit for bit.
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -109,6 +110,9 @@ class PeriodRules:
     periodicity_window_s: float
     periodicity_min_events: int
     periodicity_min_fraction: float
+    #: Time constant of a slip transient's decay, 1 / (xi w_n) of the template (s): how
+    #: long a strong peak hides the weaker ones after and before it (`_shadow`).
+    decay_s: float = 1.0 / (0.27 * 2 * math.pi * 219.3)
 
 
 @dataclass(frozen=True, eq=False)
@@ -482,6 +486,9 @@ def _tidy_one(members: list[tuple[float, int]], times: np.ndarray, weak: np.ndar
     reading them from the list again (445-slip bursts, ~15 us a read)."""
     members, period, slips = _on_grid_slips(members, rules, memo=memo, slips=slips)
     kept = _off_grid_runs(members, times, weak, scores, rules, period=period, slips=slips)
+    (slips, period), members = ((slips, period) if kept is members else (None, None)), kept
+    kept = _shifted_runs(members, times, weak, scores, rules, period=period, slips=slips,
+                         memo=memo)
     slips, members = (slips if kept is members else None), kept
     pieces = _split_off_period(members, rules, slips=slips) if split else [members]
     whole = slips if len(pieces) == 1 and len(pieces[0]) == len(members) else None
@@ -684,12 +691,15 @@ def _off_grid_runs(members: list[tuple[float, int]], times: np.ndarray, weak: np
         r = np.nan_to_num(gaps / period, nan=-1.0)
     k = np.rint(r)
     whole = (k >= 1) & (np.abs(r - k) <= rules.period_tolerance)
-    off = (r > 0) & ((k < 1) | (np.abs(r - k) > OFF_GRID))
-    if np.count_nonzero(off[1:-1]) < 2:  # the commonest case: no stretch to look at
+    # (off the stretch's own period below where it spans n >= 2: the local one is within
+    # a quarter period over n of it, so a gap less than half as far off is not off)
+    near_off = (r > 0) & ((k < 1) | (np.abs(r - k) > OFF_GRID / 2))
+    local_off = (r > 0) & _off(r)
+    if np.count_nonzero(near_off[1:-1]) < 2:  # the commonest case: no stretch to look at
         return members
     cum = np.concatenate(([0.0], np.cumsum(gaps)))
-    found_cum = np.concatenate(([0], np.cumsum(
-        (slip_candidates(members) if slips is None else slips[1]) >= 0)))
+    c_all = slip_candidates(members) if slips is None else slips[1]
+    found_cum = np.concatenate(([0], np.cumsum(c_all >= 0)))
     spans: list[tuple[int, int, int]] = []  # (first gap, last gap + 1, whole periods)
     for size in (2, 3):  # every stretch of that many gaps at once
         a = np.arange(1, gaps.size - size)
@@ -697,10 +707,18 @@ def _off_grid_runs(members: list[tuple[float, int]], times: np.ndarray, weak: np
         p = np.sqrt(period[a - 1] * period[b])
         ratio = (cum[b] - cum[a]) / p
         n = np.rint(np.nan_to_num(ratio, nan=0.0))
+        # the first and the last gap off the grid across the stretch: of its own period
+        # where it spans two or more (the local one is a median of gaps, in whole samples
+        # at 2 kHz: 0.5 ms is 6 % of 8 ms); across one period that is the stretch itself,
+        # up to a quarter period off the train's, and the local period decides
+        q = (cum[b] - cum[a]) / np.maximum(n, 1)
         # every slip inside found (inferred ones are `_refit_inferred`'s to check)
         inner = found_cum[b] - found_cum[a + 1] == size - 1
-        ok = (inner & off[a] & off[b - 1] & whole[a - 1] & whole[b] & (n >= 1)
-              & (n <= rules.max_missed + 1) & (np.abs(ratio - n) <= OFF_GRID))
+        with np.errstate(invalid="ignore"):  # (tied slips: a stretch of 0 s, no periods)
+            off = np.where(n >= 2, _off(gaps[a] / q) & _off(gaps[b - 1] / q),
+                           local_off[a] & local_off[b - 1])
+        ok = (inner & off & whole[a - 1] & whole[b] & (n >= 1) & (n <= rules.max_missed + 1)
+              & (np.abs(ratio - n) <= OFF_GRID))
         spans += zip(a[ok].tolist(), b[ok].tolist(), n[ok].astype(int).tolist(), strict=True)
     if not spans:
         return members
@@ -714,12 +732,102 @@ def _off_grid_runs(members: list[tuple[float, int]], times: np.ndarray, weak: np
         # slots, but only in those the slips taken out do not mask (a candidate is the
         # largest peak within `min_period_s`, ``min_separation_ms``, of it)
         ft, c = slip_times(fill), slip_candidates(fill)
-        seen = np.abs(ft[:, None] - t[None, a + 1:b]).min(axis=1) > rules.min_period_s
+        out_c = c_all[a + 1:b]
+        reach = _shadow(scores[out_c], median(scores[c_all[c_all >= 0]]), rules)
+        seen = (np.abs(ft[:, None] - t[None, a + 1:b]) > reach[None, :]).all(axis=1)
         if np.sum(c[seen] >= 0) < rules.min_found_fraction * np.sum(seen):
             continue  # random events across a gap that happens to be whole
         out += members[last:a + 1] + fill
         last = b
     return out + members[last:]
+
+
+def _shifted_runs(members: list[tuple[float, int]], times: np.ndarray, weak: np.ndarray,
+                  scores: np.ndarray, rules: PeriodRules, *, period: np.ndarray | None = None,
+                  slips: _Slips | None = None, memo: dict | None = None,
+                  ) -> list[tuple[float, int]]:
+    """`members` (sorted) with each run of slips shifted off the train's grid re-filled on
+    the grid: a gap longer (shorter) than a whole number of local periods by more than
+    ``slot_tolerance_ms`` (at most `OFF_GRID` periods), then whole gaps (within
+    ``period_tolerance``), then a gap as much shorter (longer), the three together whole
+    within ``period_tolerance``, with whole gaps on either side. The slips between are
+    in phase with one another but not with the train around them, which holds across
+    them: background events that chaining took for the train's slips, one period apart
+    while the train's own, missed or left out, lie in the grid's slots (abvag24 at 2.5
+    mm/s, 3 dB, of the real-background benchmark: three events 2.0-2.7 ms late, a strong
+    one on the grid between them left out). A train's phase moves slip by slip with its
+    speed and by the jitter of its onsets, not by a jump and back; a missed slip is only
+    ever looked for within ``slot_tolerance_ms`` of its slot (`_fill`), so a run farther
+    off is not the train. The run is re-filled (`_fill`) where the grid's slots that the
+    slips taken out do not mask (`_shadow`) hold weaker peaks, as a burst's missed slots
+    must (``min_found_fraction``). `period`, `slips`: as `_off_grid_runs`'; `memo`:
+    `_local_periods`'."""
+    if len(members) < 6:
+        return members
+    t, c = slips or (slip_times(members), slip_candidates(members))
+    gaps = np.diff(t)
+    if period is None:
+        period = _local_periods(gaps, rules, memo)
+    with np.errstate(invalid="ignore"):
+        k = np.rint(gaps / period)
+        off = gaps - k * period  # (s; NaN where no local period)
+        shift = ((k >= 1) & (np.abs(off) > rules.slot_tolerance_s)
+                 & (np.abs(off) <= OFF_GRID * period))
+    first = np.flatnonzero(shift[1:-1]) + 1
+    if first.size < 2 or not np.any(c >= 0):  # the commonest case: no run to look at
+        return members
+    dev = np.nan_to_num(off / period, nan=0.0)  # (periods)
+    whole = (k >= 1) & (np.abs(dev) <= rules.period_tolerance)
+    out: list[tuple[float, int]] = []
+    last = 0
+    typical = median(scores[c[c >= 0]])
+    for a in first.tolist():
+        if a < last:
+            continue  # inside the run before
+        b = a + 1  # the gap that brings the run back to the grid
+        while b < gaps.size - 1 and b - a <= WINDOW_GAPS and whole[b]:
+            b += 1
+        if not (b < gaps.size - 1 and b - a <= WINDOW_GAPS and shift[b] and whole[a - 1]
+                and whole[b + 1] and dev[a] * dev[b] < 0):
+            continue
+        span = t[b + 1] - t[a]
+        p = math.sqrt(period[a - 1] * period[b + 1])
+        n = round(span / p)
+        if (not 2 <= n <= (b - a + 1) * (rules.max_missed + 1)
+                or abs(span / p - n) > rules.period_tolerance):
+            continue
+        fill = _fill(t[a], t[b + 1], n, times, weak, scores, rules)
+        ft, fc = slip_times(fill), slip_candidates(fill)
+        gone = c[a + 1:b + 1]
+        reach = _shadow(scores[np.maximum(gone, 0)], typical, rules)
+        reach[gone < 0] = 0.0
+        seen = (np.abs(ft[:, None] - t[None, a + 1:b + 1]) > reach[None, :]).all(axis=1)
+        if np.sum(fc[seen] >= 0) < rules.min_found_fraction * np.sum(seen):
+            continue
+        out += members[last:a + 1] + fill
+        last = b + 1
+    return out + members[last:] if last else members
+
+
+def _off(r: np.ndarray) -> np.ndarray:
+    """Whether gaps of `r` periods are off the grid: under one, or more than `OFF_GRID`
+    from a whole number."""
+    k = np.rint(r)
+    return (k < 1) | (np.abs(r - k) > OFF_GRID)
+
+
+def _shadow(score: np.ndarray, typical: float, rules: PeriodRules) -> np.ndarray:
+    """How far (s) from peaks of `score` a slip scoring `typical` is no candidate.
+
+    A candidate is the largest peak within ``min_separation_ms`` (`min_period_s`), and no
+    bump on the decaying flank of a larger peak beyond that (`_engine._window_peaks`): the
+    flank of a transient falls as exp(-|dt| / `decay_s`) on either side of its peak (the
+    correlation of the template with itself), so a slip of the train's `typical` score
+    does not show within ``decay_s ln(score / typical)`` beyond that separation. A slot in
+    that shadow says nothing of whether the train goes on there."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.log(np.asarray(score, dtype=float) / typical)
+    return rules.min_period_s + rules.decay_s * np.maximum(np.nan_to_num(ratio, nan=0.0), 0.0)
 
 
 #: A gap of a train at a motion's speed ramps stretches to at most this many local periods
@@ -984,7 +1092,11 @@ def _octave_above(t: np.ndarray, weak_s: np.ndarray, rules: PeriodRules, *,
     hold what the background puts there. So the period is 2 p where the odd slots hold
     gated candidates less than ``min_found_fraction`` as often as the even ones (the share
     by which a burst's missed slots must show weaker peaks), the pitch tracker's check an
-    octave above; only over at least `WINDOW_GAPS` odd slots.
+    octave above; only over at least 2 `WINDOW_GAPS` + 1 slots. Then the same a twelfth
+    above: 3 p where the slots off every third hold gated candidates that much less often
+    than those on it (background events a third and two thirds of a period after slips
+    make p = P / 3 explain more gaps: novag35 at 1.5 mm/s, 0 dB, ``--seed 0``, five slips
+    inferred in two periods, four of them false).
     """
     p, first, _, _ = _fitted_grid(t, weak_s, rules, period=period)
     ts = np.asarray(t, dtype=float)
@@ -995,8 +1107,11 @@ def _octave_above(t: np.ndarray, weak_s: np.ndarray, rules: PeriodRules, *,
     if slots.size < 2 * WINDOW_GAPS + 1:
         return p
     held = _held(weak_s, slots, min(rules.slot_tolerance_s, rules.period_tolerance * p))
-    odd, even = np.mean(held[1::2]), np.mean(held[::2])
-    return 2 * p if odd < rules.min_found_fraction * even else p
+    for m in (2, 3):  # the octave above, then the twelfth
+        on = np.arange(held.size) % m == 0
+        if np.mean(held[~on]) < rules.min_found_fraction * np.mean(held[on]):
+            return m * p
+    return p
 
 
 def _join(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.ndarray,
