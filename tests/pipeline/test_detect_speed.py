@@ -402,7 +402,7 @@ def _tidy_one_before(members, times, weak, weak_s, scores, rules, *, split):
     pieces = _split_off_period_before(members, rules) if split else [members]
     pieces = [periodic._off_grid_ends(q, weak_s, rules) for piece in pieces
               for q in periodic._refit_inferred(piece, times, weak, weak_s, scores, rules)]
-    trimmed = (periodic._trim(piece, scores, rules) for piece in pieces)
+    trimmed = (periodic._trim(piece, scores, rules, groups=not split) for piece in pieces)
     return [piece for piece in trimmed if len(piece) >= rules.min_events]
 
 

@@ -664,3 +664,42 @@ def test_octave_above_triples_a_period_whose_slots_off_every_third_are_the_backg
 def test_no_slips_are_inferred_on_a_third_of_the_period():
     false, ev, _ = _injected_run("novag35", 1.5, 1.593227429110304, 0.0)
     assert int(false.sum()) == 0, ev.times_s[false]
+
+
+# A run of benchmarks/eval_real_background.py (`--seed 2`, 3.5 mm/s, 3 dB): two of the
+# recording's events (8.7 and 11.3 noise sds, 38 ms apart) after the train, reached across
+# five slots inferred past its last slip; 5 false events before (`periodic._trim`'s groups).
+def test_a_group_of_background_events_across_missed_slots_after_a_train_is_no_part_of_it():
+    false, ev, inj = _injected_run("abvag11", 3.5, 1.0568295030768013, 3.0)
+    assert int(false.sum()) == 0, ev.times_s[false]
+    after = ev.times_s - inj.breakaway_s[-1]
+    assert not np.any(ev.in_burst & (after > 0.005) & (after < 0.2))  # (the recording's own
+    # burst at 3.52-3.60 s, in the untouched recording too, stays)
+
+
+def test_trim_takes_off_a_small_group_across_missed_slots_a_train_seldom_leaves():
+    from vag.pipeline.detectors.periodic import END_GROUP_CHANCE, _trim
+
+    rules = _rules()
+    t = 1.0 + 0.00876 * np.arange(40)
+    scores = np.full(t.size, 10.0)
+
+    def burst(inferred: list[int]) -> list[tuple[float, int]]:
+        return [(float(x), -1 if n in inferred else n) for n, x in enumerate(t)]
+
+    # a train found in 37 of 40 slots: two found slips after three inferred are no part of
+    # it ((3/40)^3 is far under END_GROUP_CHANCE); where a burst is cut (the first pass),
+    # groups are left to the last one
+    assert END_GROUP_CHANCE > (3 / 40) ** 3
+    assert _trim(burst([35, 36, 37]), scores, rules, groups=True)[-1][1] == 34
+    assert _trim(burst([35, 36, 37]), scores, rules)[-1][1] == 39
+    assert _trim(burst([2, 3, 4]), scores, rules, groups=True)[0][1] == 5
+    # a lone slip after one inferred: taken off either way (max_edge_missed_slips = 0)
+    assert _trim(burst([38]), scores, rules)[-1][1] == 37
+    # three found slips are a train of their own (min_burst_events): kept
+    assert _trim(burst([34, 35, 36]), scores, rules, groups=True)[-1][1] == 39
+    # a sparse train (half its slots inferred, every other one) leaves such runs often:
+    # a group of two across three inferred slips stays
+    sparse = [n for n in range(0, 34) if n % 2] + [35, 36, 37]
+    assert END_GROUP_CHANCE <= 0.5 ** 3
+    assert _trim(burst(sparse), scores, rules, groups=True)[-1][1] == 39

@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -80,6 +81,10 @@ EDGE_SCORE_FRACTION = 0.5
 #: (in periods) from a whole number is off the train's grid (a click or background peak
 #: within the train), and is not one of its slips.
 OFF_GRID = 0.25
+#: A group of two slips at a burst's end is no part of it where the burst, missing its
+#: slots at its own rate, would leave the missed slots between them and the rest in a row
+#: less often than this (`_trim`).
+END_GROUP_CHANCE = 0.05
 #: The half-way slots of a train's grid are quiet when at most this share of them hold a
 #: gated candidate (the background fills ~5 % of slots on the real recordings; a train
 #: seen at twice its period fills 25-40 % of them at 0-3 dB).
@@ -512,7 +517,8 @@ def _tidy_one(members: list[tuple[float, int]], times: np.ndarray, weak: np.ndar
         for q in _refit_inferred(piece, times, weak, weak_s, scores, rules, slips=whole):
             known = whole if q is piece else None
             ends = _off_grid_ends(q, weak_s, rules, slips=known)
-            trimmed = _trim(ends, scores, rules, slips=known if ends is q else None)
+            trimmed = _trim(ends, scores, rules, slips=known if ends is q else None,
+                            groups=not split)
             if len(trimmed) >= rules.min_events:
                 out.append(trimmed)
     return out
@@ -587,7 +593,7 @@ def _split_off_period(members: list[tuple[float, int]], rules: PeriodRules, *,
 
 
 def _trim(members: list[tuple[float, int]], scores: np.ndarray, rules: PeriodRules, *,
-          slips: _Slips | None = None) -> list[tuple[float, int]]:
+          slips: _Slips | None = None, groups: bool = False) -> list[tuple[float, int]]:
     """`members` (sorted) from its first to its last *solid* slip (found, scoring at least
     `_edge_floor` of the burst's found slips), without the solid slips at either end that
     reach the rest of the train only across more than ``max_edge_missed_slips`` missed
@@ -606,14 +612,30 @@ def _trim(members: list[tuple[float, int]], scores: np.ndarray, rules: PeriodRul
     if not solid:
         return []
 
-    def apart(a: int, b: int) -> bool:  # solid slips a < b with too many missed between
-        return b - a - 1 > rules.max_edge_missed and not found[a + 1:b].all()
+    def missed(a: int, b: int) -> int:  # missed slots between solid slips a < b
+        return 0 if found[a + 1:b].all() else b - a - 1
 
-    lo, hi = 0, len(solid) - 1
-    while lo < hi and apart(solid[lo], solid[lo + 1]):
-        lo += 1
-    while hi > lo and apart(solid[hi - 1], solid[hi]):
-        hi -= 1
+    # a train found in this share of its slots misses m in a row with chance (1 - share)^m
+    miss = 1.0 - np.count_nonzero(found) / found.size
+
+    def train_from(order: list[int], between: Callable[[int, int], int]) -> int:
+        # where the train begins in `order` (solid slips from an end inward): past every
+        # lone slip across more than max_edge_missed_slips missed slots; with `groups`, also
+        # past a group of fewer than min_burst_events (too few to be a train of their own)
+        # across missed slots that the burst's own misses leave in a row less often than
+        # `END_GROUP_CHANCE` (a sparse train holds such groups between its misses)
+        start = 0
+        for j in range(len(order) - 1):
+            g = j + 1 - start
+            if g >= (rules.min_events if groups else 2):
+                break
+            m = between(order[j], order[j + 1])
+            if m > rules.max_edge_missed and (g == 1 or miss**m < END_GROUP_CHANCE):
+                start = j + 1
+        return start
+
+    lo = train_from(solid, missed)
+    hi = len(solid) - 1 - train_from(solid[::-1], lambda b, a: missed(a, b))
     return members[solid[lo]:solid[hi] + 1] if lo < hi else []
 
 
