@@ -81,9 +81,9 @@ EDGE_SCORE_FRACTION = 0.5
 #: (in periods) from a whole number is off the train's grid (a click or background peak
 #: within the train), and is not one of its slips.
 OFF_GRID = 0.25
-#: A group of two slips at a burst's end is no part of it where the burst, missing its
-#: slots at its own rate, would leave the missed slots between them and the rest in a row
-#: less often than this (`_trim`).
+#: A group of fewer than ``min_burst_events`` slips at a burst's end is no part of it where
+#: the burst, missing its slots at its own rate, would leave the missed slots between the
+#: group and the rest in a row less often than this (`_trim`, in the last clean-up).
 END_GROUP_CHANCE = 0.05
 #: The half-way slots of a train's grid are quiet when at most this share of them hold a
 #: gated candidate (the background fills ~5 % of slots on the real recordings; a train
@@ -123,7 +123,7 @@ class PeriodRules:
     periodicity_min_fraction: float
     #: Time constant of a slip transient's decay, 1 / (xi w_n) of the template (s): how
     #: long a strong peak hides the weaker ones after and before it (`_shadow`).
-    decay_s: float = 1.0 / (0.27 * 2 * math.pi * 219.3)
+    decay_s: float
 
 
 @dataclass(frozen=True, eq=False)
@@ -598,11 +598,16 @@ def _trim(members: list[tuple[float, int]], scores: np.ndarray, rules: PeriodRul
     `_edge_floor` of the burst's found slips), without the solid slips at either end that
     reach the rest of the train only across more than ``max_edge_missed_slips`` missed
     slots in a row, an inferred slip among them (a found slip below the floor is a missed
-    slot there). The rules of following a train beyond its edges: a train does not end in
-    much weaker slips, and an event several empty slots before a train is background that
-    happens to sit on its grid; background events before a strong train, chained to it by
-    gaps of at most ``max_event_gap_ms`` and gated peaks or inferred slips between, are
-    both. `slips`: as `_tidy_one`'s."""
+    slot there); with `groups` (the last clean-up, once pieces are merged and joined), also
+    a group of fewer than ``min_burst_events`` solid slips across a run of missed slots
+    that the burst's own share of missed slots leaves less often than `END_GROUP_CHANCE`
+    (two of the recording's events after a train across five inferred slips: abvag11 at
+    3.5 mm/s, 3 dB, ``--seed 2``; in the first clean-up a piece's ends are the train's own,
+    and a sparse train holds such groups between its misses). The rules of following a
+    train beyond its edges: a train does not end in much weaker slips, and an event several
+    empty slots before a train is background that happens to sit on its grid; background
+    events before a strong train, chained to it by gaps of at most ``max_event_gap_ms`` and
+    gated peaks or inferred slips between, are both. `slips`: as `_tidy_one`'s."""
     c = slip_candidates(members) if slips is None else slips[1]
     found = c >= 0
     if not found.any():
