@@ -506,10 +506,12 @@ def _tidy_one(members: list[tuple[float, int]], times: np.ndarray, weak: np.ndar
     reading them from the list again (445-slip bursts, ~15 us a read)."""
     members, period, slips = _on_grid_slips(members, rules, memo=memo, slips=slips)
     kept = _off_grid_runs(members, times, weak, scores, rules, period=period, slips=slips)
-    (slips, period), members = ((slips, period) if kept is members else (None, None)), kept
+    if kept is not members:  # (slips re-filled: their arrays and periods read anew)
+        members, slips, period = kept, None, None
     kept = _shifted_runs(members, times, weak, scores, rules, period=period, slips=slips,
                          memo=memo)
-    slips, members = (slips if kept is members else None), kept
+    if kept is not members:
+        members, slips = kept, None
     pieces = _split_off_period(members, rules, slips=slips) if split else [members]
     whole = slips if len(pieces) == 1 and len(pieces[0]) == len(members) else None
     out: list[list[tuple[float, int]]] = []
@@ -768,18 +770,12 @@ def _off_grid_runs(members: list[tuple[float, int]], times: np.ndarray, weak: np
         return members
     out: list[tuple[float, int]] = []
     last = 0
+    typical = median(scores[c_all[c_all >= 0]])
     for a, b, n in sorted(spans):
         if a < last:
             continue  # overlaps the stretch before
         fill = _fill(t[a], t[b], n, times, weak, scores, rules)
-        # the evidence for the grid (as for any burst's missed slips): weaker peaks in its
-        # slots, but only in those the slips taken out do not mask (a candidate is the
-        # largest peak within `min_period_s`, ``min_separation_ms``, of it)
-        ft, c = slip_times(fill), slip_candidates(fill)
-        out_c = c_all[a + 1:b]
-        reach = _shadow(scores[out_c], median(scores[c_all[c_all >= 0]]), rules)
-        seen = (np.abs(ft[:, None] - t[None, a + 1:b]) > reach[None, :]).all(axis=1)
-        if np.sum(c[seen] >= 0) < rules.min_found_fraction * np.sum(seen):
+        if not _grid_shown(fill, t[a + 1:b], c_all[a + 1:b], typical, scores, rules):
             continue  # random events across a gap that happens to be whole
         out += members[last:a + 1] + fill
         last = b
@@ -841,16 +837,25 @@ def _shifted_runs(members: list[tuple[float, int]], times: np.ndarray, weak: np.
                 or abs(span / p - n) > rules.period_tolerance):
             continue
         fill = _fill(t[a], t[b + 1], n, times, weak, scores, rules)
-        ft, fc = slip_times(fill), slip_candidates(fill)
-        gone = c[a + 1:b + 1]
-        reach = _shadow(scores[np.maximum(gone, 0)], typical, rules)
-        reach[gone < 0] = 0.0
-        seen = (np.abs(ft[:, None] - t[None, a + 1:b + 1]) > reach[None, :]).all(axis=1)
-        if np.sum(fc[seen] >= 0) < rules.min_found_fraction * np.sum(seen):
+        if not _grid_shown(fill, t[a + 1:b + 1], c[a + 1:b + 1], typical, scores, rules):
             continue
         out += members[last:a + 1] + fill
         last = b + 1
     return out + members[last:] if last else members
+
+
+def _grid_shown(fill: list[tuple[float, int]], gone_t: np.ndarray, gone_c: np.ndarray,
+                typical: float, scores: np.ndarray, rules: PeriodRules) -> bool:
+    """Whether the grid's slots of `fill` (`_fill`'s slips put in place of the slips at
+    times `gone_t`, candidates `gone_c`, -1 for an inferred one) show the grid, as any
+    burst's missed slips must: weaker peaks in ``min_found_fraction`` of them, counting
+    only the slots outside the shadow (`_shadow`) of the found slips taken out (the
+    train's `typical` score)."""
+    ft, fc = slip_times(fill), slip_candidates(fill)
+    reach = _shadow(scores[np.maximum(gone_c, 0)], typical, rules)
+    reach[gone_c < 0] = 0.0  # (an inferred slip hides nothing)
+    seen = (np.abs(ft[:, None] - gone_t[None, :]) > reach[None, :]).all(axis=1)
+    return bool(np.sum(fc[seen] >= 0) >= rules.min_found_fraction * np.sum(seen))
 
 
 def _off(r: np.ndarray) -> np.ndarray:
@@ -1972,20 +1977,9 @@ def _gated_period(t: np.ndarray, prev: float, rules: PeriodRules, *,
 
 def _share_at(t: np.ndarray, lag: float, rules: PeriodRules) -> tuple[float, float]:
     """(the median of the lags near `lag`, the share of the events of a frame, times `t`,
-    that could show a successor that `lag` later and do, among their next 8)."""
-    # (`_shares` of the one lag, its floats as there, in half its numpy calls: 26 calls
-    # per 60 s, on the frames `_anchored_stretches` walks)
-    lags = _next_lags(t)
-    tol = np.minimum(rules.slot_tolerance_s, rules.period_tolerance * lag)
-    hit = np.abs(lags - lag) <= tol
-    eligible = t <= t[-1] - lag + tol
-    n_eligible = int(np.count_nonzero(eligible))
-    if n_eligible < rules.periodicity_min_events // 2:
-        return lag, 0.0
-    seen = (hit.view(np.uint64)[:, 0] != 0) & eligible  # (an event's 8 hits: 8 bytes)
-    near = lags[hit]
-    return (median(near) if near.size else lag,
-            float(np.count_nonzero(seen) / max(n_eligible, 1)))
+    that could show a successor that `lag` later and do, among their next 8): `_shares_at`
+    of the one frame."""
+    return _shares_at(t, np.array([0]), np.array([t.size]), [lag], rules)[0]
 
 
 def _beyond_chance(t: np.ndarray, period: float, share: float, rules: PeriodRules, *,
