@@ -77,3 +77,73 @@ def test_train_whose_missed_slips_leave_no_peak_is_counted(seed):
     inside = (got >= train[0] - 1e-3) & (got <= train[-1] + 1e-3)
     assert 0.55 * train.size <= np.count_nonzero(inside) <= train.size, np.count_nonzero(inside)
     assert np.all(inside), got[~inside]
+
+
+def _patch_in_a_run(rng: np.random.Generator, seen: float = 0.7):
+    """A 2 s regular run of events at 13.9 ms (scores 10-14) whose period steps to 8.15 ms
+    for 0.2 s after its 0.8 s point (seed 8001 of the drift-patchy case at 74.72 s): there
+    `seen` of the patch's slips score 4-7.5 noise sds (above the gate, below the
+    threshold), its first, eleventh and last 9-11 (strong, as the patch's strongest are:
+    the run goes on across it on them, gaps of 81.5 and 114 ms, 5.86 and 8.2 of the run's
+    period), the rest leave no candidate; below-gate background peaks throughout."""
+    head = 1.0 + 0.0139 * np.arange(58)
+    patch = head[-1] + 0.00815 * np.arange(1, 26)
+    tail = patch[-1] + 0.0139 * np.arange(1, 58)
+    strong = np.zeros(patch.size, dtype=bool)
+    strong[[0, 10, -1]] = True
+    keep = (rng.uniform(size=patch.size) < seen) | strong
+    noise = np.sort(rng.uniform(0.5, 3.5, 300))
+    times = np.concatenate((head, patch[keep], tail, noise))
+    scores = np.concatenate((rng.uniform(10.0, 14.0, head.size),
+                             np.where(strong[keep], rng.uniform(9.0, 11.0, keep.sum()),
+                                      rng.uniform(4.0, 7.5, keep.sum())),
+                             rng.uniform(10.0, 14.0, tail.size),
+                             rng.uniform(0.5, 3.5, noise.size)))
+    times = np.round(times + rng.normal(0.0, 5e-5, times.size), 5)
+    order = np.argsort(times, kind="stable")
+    return times[order], scores[order], patch
+
+
+def test_a_patch_inside_a_regular_run_is_counted():
+    """The run goes on across the patch on its three strong slips (gaps of no whole number
+    of 13.9 ms); the patch's gated peaks sit on its 8.15 ms grid, and the holes between the
+    run's slips are filled on it (`periodic._filled_holes`). Over six seeds the median of
+    the patch's 23 inner slips counted (found or inferred) is at least 18, none off its
+    grid (main of 0381f27: the one strong slip inside, 1 of 23, in every seed). Not every
+    seed gets them all (2, 21, 13, 20, 22, 21): where a run of inferred slips follows the
+    patch's first slips, the found slips around it hold both periods, `_refit_inferred`
+    cuts the burst there and `_trim` takes the weak patch slips off the pieces' ends."""
+    counted = []
+    for seed in range(6):
+        times, scores, patch = _patch_in_a_run(np.random.default_rng(300 + seed))
+        tracked = periodic.track_bursts(times, scores, np.flatnonzero(scores > 8.0), RULES,
+                                        span_s=(0.5, 3.5))
+        got = tracked.times_s[tracked.burst_ids >= 0]
+        inside = got[(got > patch[0] + 1e-3) & (got < patch[-1] - 1e-3)]
+        off = np.min(np.abs(inside[:, None] - patch[None, :]), axis=1) >= 1.5e-3
+        assert not off.any(), (seed, inside[off])
+        assert inside.size <= patch.size - 2, (seed, inside.size)
+        counted.append(inside.size)
+    assert np.median(counted) >= 18, counted
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_background_in_a_hole_is_no_grid(seed):
+    """Gated background peaks (Poisson, 40-120 per s) in a 115-300 ms hole between two
+    slips: no grid beyond chance (`periodic._hole_slots` 0)."""
+    rng = np.random.default_rng(400 + seed)
+    for rate in (40.0, 80.0, 120.0):
+        for gap in (0.115, 0.2, 0.3):
+            t = np.sort(rng.uniform(0.0, gap, rng.poisson(rate * gap)))
+            assert periodic._hole_slots(0.0, gap, t, RULES) == 0, (rate, gap)
+
+
+def test_a_grid_in_a_hole_is_found_at_its_period():
+    """The patch's 8.15 ms grid in a 115 ms hole, 10 of its 13 slots holding a gated peak,
+    among 40 background peaks per s: 14 periods (`periodic._hole_slots`)."""
+    rng = np.random.default_rng(7)
+    slots = 0.00815 * np.arange(1, 14) * (0.1141 / (14 * 0.00815))
+    hit = np.sort(rng.choice(slots, 10, replace=False) + rng.normal(0.0, 2e-4, 10))
+    noise = rng.uniform(0.0, 0.1141, 5)
+    assert periodic._hole_slots(0.0, 0.1141, np.sort(np.concatenate((hit, noise))),
+                                RULES) == 14

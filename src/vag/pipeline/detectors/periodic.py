@@ -95,6 +95,10 @@ SPARSE_GAP = 2.0
 #: A frame measured on the gated peaks (too few above ``periodicity_gate_sigma``) is
 #: periodic only when peaks at random share its lag this rarely, over all lags tried.
 PERIODICITY_CHANCE = 1e-4
+#: A hole in a burst (`_filled_holes`): a gap of no whole number of its local period at
+#: least this many shortest periods (``min_period_s``) long, where a train of another
+#: period may hide.
+HOLE_SLOTS = 4
 
 #: The times (s, float64) and candidates (int64, -1 for an inferred slip) of a burst's slips
 #: in order, as `slip_times` and `slip_candidates` read them from its list.
@@ -409,6 +413,7 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
     bursts, counted = _merge(*_tidy(bursts, counted, times, weak, scores, rules, split=True,
                                     memo=memo, slips=known))
     bursts, counted = _join(bursts, counted, times, weak, scores, rules)
+    bursts, counted = _filled_holes(bursts, counted, times, weak, scores, rules, memo=memo)
     bursts, counted = _tidy(bursts, counted, times, weak, scores, rules, split=False,
                             memo=memo)
     memo.clear()  # (what it holds is garbage from here on: not at the peak of _assemble)
@@ -2017,3 +2022,101 @@ def _sparse_pieces(pieces: list[list[tuple[float, int]]]) -> list[bool]:
     gaps = [median(np.diff(slip_times(q))) if len(q) > 1 else np.nan for q in pieces]
     ref = gaps[int(np.argmax([len(q) for q in pieces]))]
     return [bool(g > SPARSE_GAP * ref) for g in gaps]
+
+
+
+def _filled_holes(bursts: list[list[tuple[float, int]]], counted: list[str],
+                  times: np.ndarray, weak: np.ndarray, scores: np.ndarray,
+                  rules: PeriodRules, *, memo: dict | None = None,
+                  ) -> tuple[list[list[tuple[float, int]]], list[str]]:
+    """Each burst with its holes filled: a gap between two of its slips that is no whole
+    number of the local period (`local_periods`) and at least `HOLE_SLOTS` shortest
+    periods long, where the gated peaks inside sit on a grid of k slots between its ends
+    (`_hole_slots`) beyond chance, gets that grid's slips (found or inferred, `_fill`).
+
+    In a friction patch the period steps (13.9 -> 8.15 ms, seed 8001 of the drift-patchy
+    case at 74.72 s) and the slips score 4-8 noise sds: a regular run of events goes on
+    across it on the patch's few strong slips, with gaps of up to 212 ms, so the
+    periodicity, which looks only where no threshold-seeded burst counts, never saw the
+    gated peaks on the patch's grid, and 62 of its slips were counted by nothing. A hole
+    needs ``min_burst_events`` found slips of the burst on either side: background events
+    chained to a train's head are no side of one (at 0 dB the gated peaks, at least 4 ms
+    apart, are denser and more regular than a Poisson train, a 5-6 ms lattice: novag39 at
+    5 mm/s, ``--seed 0``, 4 -> 9 false events without it). `memo`: `_local_periods`'."""
+    weak_s = times[weak]
+    out_b: list[list[tuple[float, int]]] = []
+    out_k: list[str] = []
+    for members, kind in zip(bursts, counted, strict=True):
+        ts = slip_times(members)
+        if ts.size < 3:
+            out_b.append(members)
+            out_k.append(kind)
+            continue
+        gaps = np.diff(ts)
+        local = _local_periods(gaps, rules, memo)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ratio = np.nan_to_num(gaps / local, nan=0.0)
+        k = np.rint(ratio)
+        fits = (k >= 1) & (k <= rules.max_missed + 1) & (np.abs(ratio - k)
+                                                         <= rules.period_tolerance)
+        # a hole has a train on both sides (background events chained to a train's end
+        # are no side of one): min_burst_events found slips before it and after it
+        found = np.cumsum(slip_candidates(members) >= 0)
+        holes = np.flatnonzero(~fits & (gaps >= HOLE_SLOTS * rules.min_period_s)
+                               & (found[:-1] >= rules.min_events)
+                               & (found[-1] - found[:-1] >= rules.min_events))
+        if not holes.size:
+            out_b.append(members)
+            out_k.append(kind)
+            continue
+        new: list[tuple[float, int]] = []
+        start = 0
+        filled = False
+        for i in holes.tolist():
+            n = _hole_slots(ts[i], ts[i + 1], weak_s, rules)
+            if not n:
+                continue
+            new += members[start:i + 1]
+            new += _fill(ts[i], ts[i + 1], n, times, weak, scores, rules)
+            start = i + 1
+            filled = True
+        new += members[start:]
+        out_b.append(new)
+        out_k.append("period" if filled and kind == "events" else kind)
+    return out_b, out_k
+
+
+def _hole_slots(t0: float, t1: float, weak_s: np.ndarray, rules: PeriodRules) -> int:
+    """The number of periods k of the grid from `t0` to `t1` (two slips of a burst) that
+    the gated peaks between (times `weak_s`, sorted) sit on beyond chance, else 0: of the
+    k tried (2 to the hole over ``min_period_s``), the one whose slots hold a peak within
+    their tolerance (``slot_tolerance_s``, at most ``period_tolerance`` of its period)
+    least likely by chance, at the rate of the peaks off its slots (one added); it must
+    hold ``min_found_fraction`` of its slots and its binomial tail, times the k tried, be
+    below `PERIODICITY_CHANCE`."""
+    g = t1 - t0
+    top = int(g / rules.min_period_s)
+    if top < 2:
+        return 0
+    i, j = np.searchsorted(weak_s, [t0, t1], side="right")
+    inside = weak_s[i:j]
+    inside = inside[inside < t1]
+    if inside.size < rules.min_events:
+        return 0
+    best, best_tail = 0, np.inf
+    for n in range(2, top + 1):
+        q = g / n
+        tol = min(rules.slot_tolerance_s, rules.period_tolerance * q)
+        slots = t0 + q * np.arange(1, n)
+        lo = np.searchsorted(inside, slots - tol, side="left")
+        hi = np.searchsorted(inside, slots + tol, side="right")
+        hits = int(np.count_nonzero(hi > lo))
+        if hits < rules.min_found_fraction * (n - 1) or hits < rules.min_events:
+            continue
+        on = int(np.sum(hi - lo))
+        rate = (inside.size - on + 1) / max(g - (n - 1) * 2 * tol, tol)
+        p0 = -np.expm1(-2 * tol * rate)
+        tail = float(binom.sf(hits - 1, n - 1, p0))
+        if tail < best_tail:
+            best, best_tail = n, tail
+    return best if best_tail * (top - 1) <= PERIODICITY_CHANCE else 0
