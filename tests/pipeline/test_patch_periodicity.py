@@ -110,9 +110,11 @@ def test_a_patch_inside_a_regular_run_is_counted():
     run's slips are filled on it (`periodic._filled_holes`). Over six seeds the median of
     the patch's 23 inner slips counted (found or inferred) is at least 18, none off its
     grid (main of 0381f27: the one strong slip inside, 1 of 23, in every seed). Not every
-    seed gets them all (2, 21, 13, 20, 22, 21): where a run of inferred slips follows the
-    patch's first slips, the found slips around it hold both periods, `_refit_inferred`
-    cuts the burst there and `_trim` takes the weak patch slips off the pieces' ends."""
+    seed gets them all (2, 21, 13, 20, 22, 21): in seed 302 the first hole's slots hold a
+    gated peak in 3 of 9, fewer than ``min_found_fraction``; in seed 300 a run of inferred
+    slips follows the patch's first slips, the found slips around it hold both periods,
+    `_refit_inferred` cuts the burst there and `_trim` takes the weak patch slips off the
+    pieces' ends."""
     counted = []
     for seed in range(6):
         times, scores, patch = _patch_in_a_run(np.random.default_rng(300 + seed))
@@ -147,3 +149,51 @@ def test_a_grid_in_a_hole_is_found_at_its_period():
     noise = rng.uniform(0.0, 0.1141, 5)
     assert periodic._hole_slots(0.0, 0.1141, np.sort(np.concatenate((hit, noise))),
                                 RULES) == 14
+
+
+def _two_bursts_and_between(rng: np.random.Generator, between: np.ndarray):
+    """Two bursts of 40 slips at 8.4 ms, 16 periods apart (8001 of the drift-patchy case at
+    61.46-61.60 s), and gated peaks `between` them (scores 4-7.5): the bursts as lists of
+    (time, candidate), all candidates' times and scores."""
+    first = 1.0 + 0.0084 * np.arange(40)
+    second = first[-1] + 0.0084 * np.arange(16, 56)
+    times = np.concatenate((first, second, between))
+    scores = np.concatenate((rng.uniform(6.0, 9.0, first.size + second.size),
+                             rng.uniform(RULES.gate + 0.1, 7.5, between.size)))
+    order = np.argsort(times, kind="stable")
+    times, scores = times[order], scores[order]
+    rank = np.empty(order.size, dtype=np.int64)
+    rank[order] = np.arange(order.size)
+    bursts = [[(float(times[rank[n]]), int(rank[n])) for n in range(a, a + 40)]
+              for a in (0, 40)]
+    return bursts, times, scores
+
+
+def test_two_bursts_with_the_slips_between_on_their_grid_are_one():
+    """15 slots between two bursts of one period, 12 of them holding a gated peak: more
+    slots than a join bridges (``max_missed_slips`` + 1 = 9), but on the bursts' grid
+    beyond chance (`periodic._bridged`): one burst, the 15 slips between found or
+    inferred, each within 1.5 ms of its slot."""
+    rng = np.random.default_rng(11)
+    slots = 1.0 + 0.0084 * np.arange(40, 55)
+    seen = np.sort(rng.choice(slots.size, 12, replace=False))
+    between = np.round(slots[seen] + rng.normal(0.0, 2e-4, seen.size), 5)
+    bursts, times, scores = _two_bursts_and_between(rng, between)
+    weak = np.flatnonzero(scores > RULES.gate)
+    out, kinds = periodic._bridged(bursts, ["periodicity"] * 2, times, weak, scores, RULES)
+    assert kinds == ["periodicity"] and len(out[0]) == 80 + slots.size
+    inner = np.array([t for t, _ in out[0][40:40 + slots.size]])
+    assert np.max(np.abs(inner - slots)) < 1.5e-3
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_two_bursts_with_background_between_stay_two(seed):
+    """The same two bursts with Poisson gated peaks between (60 per s): no grid beyond
+    chance, so two bursts as they were."""
+    rng = np.random.default_rng(500 + seed)
+    a, b = 1.0 + 0.0084 * 39, 1.0 + 0.0084 * 55
+    between = np.round(np.sort(rng.uniform(a + 0.002, b - 0.002, rng.poisson(60 * (b - a)))), 5)
+    bursts, times, scores = _two_bursts_and_between(rng, between)
+    weak = np.flatnonzero(scores > RULES.gate)
+    out, kinds = periodic._bridged(bursts, ["periodicity"] * 2, times, weak, scores, RULES)
+    assert out == bursts and kinds == ["periodicity"] * 2

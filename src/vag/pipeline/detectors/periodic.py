@@ -2083,6 +2083,37 @@ def _filled_holes(bursts: list[list[tuple[float, int]]], counted: list[str],
         new += members[start:]
         out_b.append(new)
         out_k.append("period" if filled and kind == "events" else kind)
+    return _bridged(out_b, out_k, times, weak, scores, rules)
+
+
+def _bridged(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.ndarray,
+             weak: np.ndarray, scores: np.ndarray, rules: PeriodRules,
+             ) -> tuple[list[list[tuple[float, int]]], list[str]]:
+    """Consecutive bursts (in time order) at most ``max_event_gap_ms`` apart joined where
+    the gated peaks between the one's last slip and the other's first sit on a grid beyond
+    chance (`_hole_slots`), that grid's slips between (`_fill`): a gap of more slots than
+    `_join` bridges (``max_missed_slips`` + 1), its slips weak but there (seed 8001 of the
+    drift-patchy case at 61.46-61.60 s: 16 periods of 8.4 ms between two periodicity
+    bursts, gated peaks near 12 of the 15 slots)."""
+    if len(bursts) < 2:
+        return bursts, counted
+    weak_s = times[weak]
+    order = sorted(range(len(bursts)), key=lambda n: bursts[n][0][0])
+    out_b: list[list[tuple[float, int]]] = []
+    out_k: list[str] = []
+    for n in order:
+        members, kind = bursts[n], counted[n]
+        if out_b:
+            t0, t1 = out_b[-1][-1][0], members[0][0]
+            if (HOLE_SLOTS * rules.min_period_s <= t1 - t0 <= rules.max_gap_s):
+                k = _hole_slots(t0, t1, weak_s, rules)
+                if k:
+                    out_b[-1] = out_b[-1] + _fill(t0, t1, k, times, weak, scores,
+                                                  rules) + members
+                    out_k[-1] = max(out_k[-1], kind, "period", key=_RANK.get)
+                    continue
+        out_b.append(list(members))
+        out_k.append(kind)
     return out_b, out_k
 
 
