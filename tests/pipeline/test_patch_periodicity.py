@@ -197,3 +197,34 @@ def test_two_bursts_with_background_between_stay_two(seed):
     weak = np.flatnonzero(scores > RULES.gate)
     out, kinds = periodic._bridged(bursts, ["periodicity"] * 2, times, weak, scores, RULES)
     assert out == bursts and kinds == ["periodicity"] * 2
+
+
+def test_two_bursts_where_the_period_steps_are_bridged_on_the_later_ones_grid():
+    """A burst at 13.9 ms, then 180 ms of a patch's weak slips at 8.14 ms (the first 9.9 ms
+    after the burst's last slip), then a burst at 8.14 ms (9004 of the drift-patchy case
+    at 4.98-5.16 s). No straight grid between the two ends fits (its first slots 1.7 ms
+    off the slips), but the later burst's grid, followed back slot by slot, holds the
+    patch's gated peaks (`periodic._one_sided`): one burst, the 21 slips between found or
+    inferred, each within 1.5 ms of a patch slip."""
+    rng = np.random.default_rng(21)
+    first = 1.0 + 0.0139 * np.arange(40)
+    patch = first[-1] + 0.0099 + 0.00814 * np.arange(21)
+    second = patch[-1] + 0.00814 * np.arange(1, 41)
+    seen = rng.uniform(size=patch.size) < 0.85
+    between = np.round(patch[seen] + rng.normal(0.0, 1e-4, seen.sum()), 5)
+    times = np.concatenate((first, second, between))
+    scores = np.concatenate((rng.uniform(6.0, 9.0, first.size + second.size),
+                             rng.uniform(RULES.gate + 0.1, 7.5, between.size)))
+    order = np.argsort(times, kind="stable")
+    times, scores = times[order], scores[order]
+    rank = np.empty(order.size, dtype=np.int64)
+    rank[order] = np.arange(order.size)
+    bursts = [[(float(times[rank[n]]), int(rank[n])) for n in range(a, a + 40)]
+              for a in (0, 40)]
+    weak = np.flatnonzero(scores > RULES.gate)
+    assert periodic._hole_slots(first[-1], second[0], times[weak], RULES) == 0
+    out, kinds = periodic._bridged(bursts, ["period", "periodicity"], times, weak, scores,
+                                   RULES)
+    assert kinds == ["periodicity"] and len(out[0]) == 80 + patch.size
+    inner = np.array([t for t, _ in out[0][40:40 + patch.size]])
+    assert np.max(np.abs(inner - patch)) < 1.5e-3

@@ -2083,7 +2083,12 @@ def _filled_holes(bursts: list[list[tuple[float, int]]], counted: list[str],
         new += members[start:]
         out_b.append(new)
         out_k.append("period" if filled and kind == "events" else kind)
-    return _bridged(out_b, out_k, times, weak, scores, rules)
+    for _ in range(3):  # (a bridge lengthens a burst: its edge's period may show only then)
+        n = len(out_b)
+        out_b, out_k = _bridged(out_b, out_k, times, weak, scores, rules)
+        if len(out_b) == n:
+            break
+    return out_b, out_k
 
 
 def _bridged(bursts: list[list[tuple[float, int]]], counted: list[str], times: np.ndarray,
@@ -2107,9 +2112,11 @@ def _bridged(bursts: list[list[tuple[float, int]]], counted: list[str], times: n
             t0, t1 = out_b[-1][-1][0], members[0][0]
             if (HOLE_SLOTS * rules.min_period_s <= t1 - t0 <= rules.max_gap_s):
                 k = _hole_slots(t0, t1, weak_s, rules)
-                if k:
-                    out_b[-1] = out_b[-1] + _fill(t0, t1, k, times, weak, scores,
-                                                  rules) + members
+                fill = _fill(t0, t1, k, times, weak, scores, rules) if k else None
+                if fill is None:
+                    fill = _one_sided(out_b[-1], members, times, weak, weak_s, scores, rules)
+                if fill is not None:
+                    out_b[-1] = out_b[-1] + fill + members
                     out_k[-1] = max(out_k[-1], kind, "period", key=_RANK.get)
                     continue
         out_b.append(list(members))
@@ -2151,3 +2158,53 @@ def _hole_slots(t0: float, t1: float, weak_s: np.ndarray, rules: PeriodRules) ->
         if tail < best_tail:
             best, best_tail = n, tail
     return best if best_tail * (top - 1) <= PERIODICITY_CHANCE else 0
+
+
+def _one_sided(before: list[tuple[float, int]], after: list[tuple[float, int]],
+               times: np.ndarray, weak: np.ndarray, weak_s: np.ndarray, scores: np.ndarray,
+               rules: PeriodRules) -> list[tuple[float, int]] | None:
+    """The slips between two bursts on the grid of one of them, where the period steps at
+    the other's edge (9004 of the drift-patchy case at 4.98-5.16 s: 14 ms before, 8.1 ms
+    after, the straight grid between the two ends 1.7 ms off the first slips): from the
+    first slip of `after` back by its period (the median of its first gaps), or from the
+    last of `before` on by its own, slot by slot up to half a period short of the other
+    burst, each slot's best gated peak within the slot tolerance taken (the grid re-phased
+    on it) or the slot inferred. Of the two, the one whose found slots are least likely by
+    chance (binomial tail at the rate of the peaks off them, plus one, times the two
+    tried), where below `PERIODICITY_CHANCE` and holding ``min_found_fraction`` of its
+    slots; None where neither."""
+    t0, t1 = before[-1][0], after[0][0]
+    i, j = np.searchsorted(weak_s, [t0, t1], side="right")
+    inside = weak_s[i:j]
+    inside = inside[inside < t1]
+    best, best_tail = None, np.inf
+    for side, direction in ((after, -1), (before, +1)):
+        ts = slip_times(side[:WINDOW_GAPS + 1] if direction < 0 else side[-WINDOW_GAPS - 1:])
+        if ts.size < rules.min_events:
+            continue
+        period = median(np.diff(ts))
+        if not period > 0:
+            continue
+        tol = min(rules.slot_tolerance_s, rules.period_tolerance * period)
+        prev = t1 if direction < 0 else t0
+        slots: list[tuple[float, int]] = []
+        while True:
+            expected = prev + direction * period
+            if (expected - t0 < 0.5 * period) or (t1 - expected < 0.5 * period):
+                break
+            c = _best_in_slot(expected, tol, times, weak, scores)
+            if c >= 0:
+                slots.append((float(times[c]), c))
+                prev = float(times[c])
+            else:
+                slots.append((expected, -1))
+                prev = expected
+        hits = sum(1 for _, c in slots if c >= 0)
+        if hits < max(rules.min_events, rules.min_found_fraction * len(slots)):
+            continue
+        rate = (inside.size - hits + 1) / max(t1 - t0 - len(slots) * 2 * tol, tol)
+        p0 = -np.expm1(-2 * tol * rate)
+        tail = float(binom.sf(hits - 1, len(slots), p0)) * 2
+        if tail < best_tail:
+            best, best_tail = (slots[::-1] if direction < 0 else slots), tail
+    return best if best_tail <= PERIODICITY_CHANCE else None
