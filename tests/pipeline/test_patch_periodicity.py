@@ -153,10 +153,16 @@ def test_a_grid_in_a_hole_is_found_at_its_period():
 
 def _two_bursts_and_between(rng: np.random.Generator, between: np.ndarray):
     """Two bursts of 40 slips at 8.4 ms, 16 periods apart (8001 of the drift-patchy case at
-    61.46-61.60 s), and gated peaks `between` them (scores 4-7.5): the bursts as lists of
-    (time, candidate), all candidates' times and scores."""
+    61.46-61.60 s), and gated peaks `between` them: `_bursts_with`'s."""
     first = 1.0 + 0.0084 * np.arange(40)
-    second = first[-1] + 0.0084 * np.arange(16, 56)
+    return _bursts_with(rng, first, first[-1] + 0.0084 * np.arange(16, 56), between)
+
+
+def _bursts_with(rng: np.random.Generator, first: np.ndarray, second: np.ndarray,
+                 between: np.ndarray):
+    """Two bursts of 40 slips each (`first`, `second`; scores 6-9) and gated peaks
+    `between` them (scores 4-7.5): the bursts as lists of (time, candidate), all
+    candidates' times and scores."""
     times = np.concatenate((first, second, between))
     scores = np.concatenate((rng.uniform(6.0, 9.0, first.size + second.size),
                              rng.uniform(RULES.gate + 0.1, 7.5, between.size)))
@@ -212,15 +218,7 @@ def test_two_bursts_where_the_period_steps_are_bridged_on_the_later_ones_grid():
     second = patch[-1] + 0.00814 * np.arange(1, 41)
     seen = rng.uniform(size=patch.size) < 0.85
     between = np.round(patch[seen] + rng.normal(0.0, 1e-4, seen.sum()), 5)
-    times = np.concatenate((first, second, between))
-    scores = np.concatenate((rng.uniform(6.0, 9.0, first.size + second.size),
-                             rng.uniform(RULES.gate + 0.1, 7.5, between.size)))
-    order = np.argsort(times, kind="stable")
-    times, scores = times[order], scores[order]
-    rank = np.empty(order.size, dtype=np.int64)
-    rank[order] = np.arange(order.size)
-    bursts = [[(float(times[rank[n]]), int(rank[n])) for n in range(a, a + 40)]
-              for a in (0, 40)]
+    bursts, times, scores = _bursts_with(rng, first, second, between)
     weak = np.flatnonzero(scores > RULES.gate)
     assert periodic._hole_slots(first[-1], second[0], times[weak], RULES) == 0
     out, kinds = periodic._bridged(bursts, ["period", "periodicity"], times, weak, scores,
