@@ -703,3 +703,14 @@ def test_trim_takes_off_a_small_group_across_missed_slots_a_train_seldom_leaves(
     sparse = [n for n in range(0, 34) if n % 2] + [35, 36, 37]
     assert END_GROUP_CHANCE <= 0.5 ** 3
     assert _trim(burst(sparse), scores, rules, groups=True)[-1][1] == 39
+
+
+# abvag3 at 2.5 mm/s, 3 dB (`--seed 1` of benchmarks/eval_real_background.py): a
+# periodicity stretch over the train's start left, once the train's own burst took its
+# span, three of the recording's events before it (1.348, 1.355, 1.382 s; gaps of 7 and
+# 27 ms against the train's 11.3) as a burst of their own: 2 false events before. A
+# periodicity burst of fewer than ``periodicity_min_events`` slips that the bridges and
+# fills leave alone is a burst only where it is regular by itself (the rule of step 5).
+def test_a_few_background_events_left_of_a_periodicity_stretch_are_no_burst():
+    _assert_no_false_event(*_injected_run("abvag3", 2.5, 1.3561792694646848, 3.0),
+                           recall=0.95)

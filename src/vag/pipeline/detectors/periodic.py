@@ -414,6 +414,15 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
                                     memo=memo, slips=known))
     bursts, counted = _join(bursts, counted, times, weak, scores, rules)
     bursts, counted = _filled_holes(bursts, counted, times, weak, scores, rules, memo=memo)
+    # a periodicity burst of fewer than periodicity_min_events slips that no fill or bridge
+    # took in is a burst only where it is regular by itself (step 5's rule): what is left
+    # of a stretch once a threshold-seeded burst took its span may be the background
+    # before it (abvag3 at 2.5 mm/s, 3 dB, seed 1: gaps of 7 and 27 ms against 11.3)
+    keep = [kind != "periodicity" or len(m) >= rules.periodicity_min_events
+            or irregularity(slip_times(m)) <= rules.max_irregularity
+            for m, kind in zip(bursts, counted, strict=True)]
+    bursts = list(itertools.compress(bursts, keep))
+    counted = list(itertools.compress(counted, keep))
     bursts, counted = _tidy(bursts, counted, times, weak, scores, rules, split=False,
                             memo=memo)
     memo.clear()  # (what it holds is garbage from here on: not at the peak of _assemble)
