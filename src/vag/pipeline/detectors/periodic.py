@@ -414,6 +414,7 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
                                     memo=memo, slips=known))
     bursts, counted = _join(bursts, counted, times, weak, scores, rules)
     bursts, counted = _filled_holes(bursts, counted, times, weak, scores, rules, memo=memo)
+    bursts, counted = _bridged(bursts, counted, times, weak, scores, rules)
     # a periodicity burst of fewer than periodicity_min_events slips that no fill or bridge
     # took in is a burst only where it is regular by itself (step 5's rule): what is left
     # of a stretch once a threshold-seeded burst took its span may be the background
@@ -1325,12 +1326,7 @@ def _bursts_of_run(idx: np.ndarray, times: np.ndarray, weak: np.ndarray, scores:
     between gaps that are no multiple of the local period. `memo`: `_local_periods`'."""
     rt = times[idx]
     gaps = np.diff(rt)
-    period = _local_periods(gaps, rules, memo)
-    with np.errstate(invalid="ignore"):
-        ratio = gaps / period
-    ratio = np.nan_to_num(ratio, nan=0.0)
-    k = np.rint(ratio).astype(int)
-    fits = (k >= 1) & (k <= rules.max_missed + 1) & (np.abs(ratio - k) <= rules.period_tolerance)
+    k, fits = _gap_multiples(gaps, _local_periods(gaps, rules, memo), rules)
     if irregularity(rt) <= rules.max_irregularity:  # the regular run of the clean case
         members = _burst(rt, idx, k, fits, times, weak, scores, rules, regular=True)
         return [members] if members[0] else []
@@ -1357,6 +1353,19 @@ def _bursts_of_run(idx: np.ndarray, times: np.ndarray, weak: np.ndarray, scores:
             out.append((members, flag))
         last_b, last_p = b, p
     return out
+
+
+def _gap_multiples(gaps: np.ndarray, period: np.ndarray, rules: PeriodRules,
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Per gap, the whole number k of its local `period` nearest it (0 where the period is
+    NaN) and whether the gap fits it: 1 <= k <= ``max_missed_slips`` + 1, within
+    ``period_tolerance``."""
+    with np.errstate(invalid="ignore"):
+        ratio = gaps / period
+    ratio = np.nan_to_num(ratio, nan=0.0)
+    k = np.rint(ratio).astype(int)
+    return k, (k >= 1) & (k <= rules.max_missed + 1) & (np.abs(ratio - k)
+                                                        <= rules.period_tolerance)
 
 
 def _burst(rt: np.ndarray, idx: np.ndarray, k: np.ndarray, fits: np.ndarray,
@@ -2033,7 +2042,6 @@ def _sparse_pieces(pieces: list[list[tuple[float, int]]]) -> list[bool]:
     return [bool(g > SPARSE_GAP * ref) for g in gaps]
 
 
-
 def _filled_holes(bursts: list[list[tuple[float, int]]], counted: list[str],
                   times: np.ndarray, weak: np.ndarray, scores: np.ndarray,
                   rules: PeriodRules, *, memo: dict | None = None,
@@ -2062,12 +2070,7 @@ def _filled_holes(bursts: list[list[tuple[float, int]]], counted: list[str],
             out_k.append(kind)
             continue
         gaps = np.diff(ts)
-        local = _local_periods(gaps, rules, memo)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            ratio = np.nan_to_num(gaps / local, nan=0.0)
-        k = np.rint(ratio)
-        fits = (k >= 1) & (k <= rules.max_missed + 1) & (np.abs(ratio - k)
-                                                         <= rules.period_tolerance)
+        _, fits = _gap_multiples(gaps, _local_periods(gaps, rules, memo), rules)
         # a hole has a train on both sides (background events chained to a train's end
         # are no side of one): min_burst_events found slips before it and after it
         found = np.cumsum(slip_candidates(members) >= 0)
@@ -2092,11 +2095,6 @@ def _filled_holes(bursts: list[list[tuple[float, int]]], counted: list[str],
         new += members[start:]
         out_b.append(new)
         out_k.append("period" if filled and kind == "events" else kind)
-    for _ in range(3):  # (a bridge lengthens a burst: its edge's period may show only then)
-        n = len(out_b)
-        out_b, out_k = _bridged(out_b, out_k, times, weak, scores, rules)
-        if len(out_b) == n:
-            break
     return out_b, out_k
 
 
@@ -2105,10 +2103,24 @@ def _bridged(bursts: list[list[tuple[float, int]]], counted: list[str], times: n
              ) -> tuple[list[list[tuple[float, int]]], list[str]]:
     """Consecutive bursts (in time order) at most ``max_event_gap_ms`` apart joined where
     the gated peaks between the one's last slip and the other's first sit on a grid beyond
-    chance (`_hole_slots`), that grid's slips between (`_fill`): a gap of more slots than
-    `_join` bridges (``max_missed_slips`` + 1), its slips weak but there (seed 8001 of the
-    drift-patchy case at 61.46-61.60 s: 16 periods of 8.4 ms between two periodicity
-    bursts, gated peaks near 12 of the 15 slots)."""
+    chance, that grid's slips between: a gap of more slots than `_join` bridges
+    (``max_missed_slips`` + 1), its slips weak but there (seed 8001 of the drift-patchy
+    case at 61.46-61.60 s: 16 periods of 8.4 ms between two periodicity bursts, gated
+    peaks near 12 of the 15 slots). In passes (at most three, until none joins): a bridge
+    lengthens a burst, and its edge's period may show only then (`_bridge_once`)."""
+    for _ in range(3):
+        n = len(bursts)
+        bursts, counted = _bridge_once(bursts, counted, times, weak, scores, rules)
+        if len(bursts) == n:
+            break
+    return bursts, counted
+
+
+def _bridge_once(bursts: list[list[tuple[float, int]]], counted: list[str],
+                 times: np.ndarray, weak: np.ndarray, scores: np.ndarray, rules: PeriodRules,
+                 ) -> tuple[list[list[tuple[float, int]]], list[str]]:
+    """One pass of `_bridged`: each gap on the straight grid between its ends
+    (`_hole_slots`, `_fill`), else on one burst's own grid (`_one_sided`)."""
     if len(bursts) < 2:
         return bursts, counted
     weak_s = times[weak]
@@ -2145,9 +2157,7 @@ def _hole_slots(t0: float, t1: float, weak_s: np.ndarray, rules: PeriodRules) ->
     top = int(g / rules.min_period_s)
     if top < 2:
         return 0
-    i, j = np.searchsorted(weak_s, [t0, t1], side="right")
-    inside = weak_s[i:j]
-    inside = inside[inside < t1]
+    inside = _peaks_between(weak_s, t0, t1)
     if inside.size < rules.min_events:
         return 0
     best, best_tail = 0, np.inf
@@ -2160,10 +2170,7 @@ def _hole_slots(t0: float, t1: float, weak_s: np.ndarray, rules: PeriodRules) ->
         hits = int(np.count_nonzero(hi > lo))
         if hits < rules.min_found_fraction * (n - 1) or hits < rules.min_events:
             continue
-        on = int(np.sum(hi - lo))
-        rate = (inside.size - on + 1) / max(g - (n - 1) * 2 * tol, tol)
-        p0 = -np.expm1(-2 * tol * rate)
-        tail = float(binom.sf(hits - 1, n - 1, p0))
+        tail = _slots_chance(hits, n - 1, inside.size - int(np.sum(hi - lo)), g, tol)
         if tail < best_tail:
             best, best_tail = n, tail
     return best if best_tail * (top - 1) <= PERIODICITY_CHANCE else 0
@@ -2183,9 +2190,7 @@ def _one_sided(before: list[tuple[float, int]], after: list[tuple[float, int]],
     tried), where below `PERIODICITY_CHANCE` and holding ``min_found_fraction`` of its
     slots; None where neither."""
     t0, t1 = before[-1][0], after[0][0]
-    i, j = np.searchsorted(weak_s, [t0, t1], side="right")
-    inside = weak_s[i:j]
-    inside = inside[inside < t1]
+    inside = _peaks_between(weak_s, t0, t1)
     best, best_tail = None, np.inf
     for side, direction in ((after, -1), (before, +1)):
         ts = slip_times(side[:WINDOW_GAPS + 1] if direction < 0 else side[-WINDOW_GAPS - 1:])
@@ -2211,9 +2216,22 @@ def _one_sided(before: list[tuple[float, int]], after: list[tuple[float, int]],
         hits = sum(1 for _, c in slots if c >= 0)
         if hits < max(rules.min_events, rules.min_found_fraction * len(slots)):
             continue
-        rate = (inside.size - hits + 1) / max(t1 - t0 - len(slots) * 2 * tol, tol)
-        p0 = -np.expm1(-2 * tol * rate)
-        tail = float(binom.sf(hits - 1, len(slots), p0)) * 2
+        tail = _slots_chance(hits, len(slots), inside.size - hits, t1 - t0, tol) * 2
         if tail < best_tail:
             best, best_tail = (slots[::-1] if direction < 0 else slots), tail
     return best if best_tail <= PERIODICITY_CHANCE else None
+
+
+def _peaks_between(weak_s: np.ndarray, t0: float, t1: float) -> np.ndarray:
+    """The gated peaks (times `weak_s`, sorted) strictly between `t0` and `t1`."""
+    i, j = np.searchsorted(weak_s, [t0, t1], side="right")
+    inside = weak_s[i:j]
+    return inside[inside < t1]
+
+
+def _slots_chance(hits: int, n_slots: int, n_off: int, span: float, tol: float) -> float:
+    """The binomial tail of `hits` or more of `n_slots` slots (each ``2 tol`` wide) holding
+    a peak, for peaks at random at the rate of the `n_off` peaks off them (one added) over
+    the `span` outside the slots: how likely a grid's slots are hit by chance."""
+    rate = (n_off + 1) / max(span - n_slots * 2 * tol, tol)
+    return float(binom.sf(hits - 1, n_slots, -np.expm1(-2 * tol * rate)))
