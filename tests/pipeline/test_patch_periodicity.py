@@ -226,3 +226,68 @@ def test_two_bursts_where_the_period_steps_are_bridged_on_the_later_ones_grid():
     assert kinds == ["periodicity"] and len(out[0]) == 80 + patch.size
     inner = np.array([t for t, _ in out[0][40:40 + patch.size]])
     assert np.max(np.abs(inner - patch)) < 1.5e-3
+
+
+def _step_at_a_bursts_end(rng: np.random.Generator):
+    """A 2 s run of events at 31 ms (scores 10-14) whose period steps to 16.5 ms for 3 s
+    of a patch's weak slips (seed 9002 of the drift-patchy case at 98.59 s): 3 in 4 score
+    4-5.5 noise sds (above the gate, below the periodicity gate), the rest leave no
+    candidate; gated background peaks at 8 per s throughout (scores 4-6)."""
+    run = np.arange(0.5, 2.5, 0.031)
+    patch = run[-1] + 0.0235 + np.arange(0.0, 3.0, 0.0165)
+    seen = rng.uniform(size=patch.size) < 0.75
+    weak = np.round(patch[seen] + rng.normal(0.0, 2e-4, seen.sum()), 5)
+    noise = np.round(np.sort(rng.uniform(0.0, 7.0, rng.poisson(8.0 * 7.0))), 5)
+    times = np.concatenate((np.round(run, 5), weak, noise))
+    scores = np.concatenate((rng.uniform(10.0, 14.0, run.size),
+                             rng.uniform(RULES.gate, 5.5, weak.size),
+                             rng.uniform(RULES.gate, 6.0, noise.size)))
+    order = np.argsort(times, kind="stable")
+    return times[order], scores[order], run, patch
+
+
+def test_a_patch_where_the_period_steps_at_a_bursts_end_is_counted():
+    """The walk from the run's end finds no period in one frame of the patch (12-15 gated
+    peaks, its lag search's share not beyond the corrected chance), nor later where the
+    share of one frame falls below ``periodicity_min_fraction``; two frames at once show it
+    (`periodic._two_frames`). Over eight seeds the median of the patch's 182 slips counted
+    (found or inferred) is at least 150, at most 2 per seed off the patch's slips (1.5 ms),
+    none past its end (main of d6592e6: 0, 0, 51, 30, 26, 49, 20, 23; here 0, 132, 162,
+    181, 167, 169, 88, 180: in seed 600 the first two frames hold fewer gated peaks than
+    the lag search over two frames needs, twice ``periodicity_min_events``, and no walk
+    starts; without that rule 116)."""
+    counted = []
+    for seed in range(8):
+        times, scores, run, patch = _step_at_a_bursts_end(np.random.default_rng(600 + seed))
+        tracked = periodic.track_bursts(times, scores, np.flatnonzero(scores > 8.0), RULES,
+                                        span_s=(0.0, 7.0))
+        got = tracked.times_s[tracked.burst_ids >= 0]
+        inside = got[(got > run[-1] + 0.01) & (got <= patch[-1] + 1e-3)]
+        off = np.min(np.abs(inside[:, None] - patch[None, :]), axis=1) >= 1.5e-3
+        assert np.count_nonzero(off) <= 2, (seed, inside[off])
+        assert not np.any(got > patch[-1] + 2.5 * 0.0165), (seed, got[got > patch[-1]])
+        counted.append(inside.size)
+    assert np.median(counted) >= 150, counted
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_chain_of_hum_peaks_before_a_burst_starts_no_stretch(seed):
+    """Gated peaks every 40 ms (two periods of 50 Hz hum: eval_detect's 20 kHz, 20 dB
+    session 6 before its knee starts at 37.27 s) for 1 s before a train at 10 ms: 12 in
+    two frames, too sparse for the two frames' lag search (it needs twice
+    ``periodicity_min_events``), so the train's backward walk takes none of them (with
+    ``periodicity_min_events`` there: all 25, in every seed)."""
+    rng = np.random.default_rng(700 + seed)
+    hum = np.round(np.arange(0.02, 1.0, 0.040) + rng.normal(0.0, 1e-4, 25), 5)
+    train = np.round(np.arange(1.0, 2.0, 0.010), 5)
+    noise = np.round(np.sort(rng.uniform(0.0, 3.0, 60)), 5)  # below the gate
+    times = np.concatenate((hum, train, noise))
+    scores = np.concatenate((rng.uniform(RULES.gate, 5.5, hum.size),
+                             rng.uniform(10.0, 14.0, train.size),
+                             rng.uniform(1.0, 3.5, noise.size)))
+    order = np.argsort(times, kind="stable")
+    tracked = periodic.track_bursts(times[order], scores[order],
+                                    np.flatnonzero(scores[order] > 8.0), RULES,
+                                    span_s=(0.0, 3.0))
+    got = tracked.times_s[tracked.burst_ids >= 0]
+    assert not np.any(got < train[0] - 0.015), got[got < train[0]]

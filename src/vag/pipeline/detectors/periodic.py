@@ -1858,14 +1858,16 @@ def _anchored_stretches(gated_s: np.ndarray, rules: PeriodRules,
     anchor's end forward and from its start backward, frame by frame (half overlapping),
     while a frame overlaps no anchor and no stretch taken before, and either is periodic at
     the period before it (`_gated_period`: at first the train's over the anchor's last or
-    first frame, else the lag searched for) or is the first of a gap of one frame that is
-    not (a speed step, a few missed slips). A frame needs ``periodicity_min_events`` // 2
-    gated peaks; it may hold any number of seeds (those above the periodicity gate: a
-    frame where they showed no period for `_frame_period`, a multiple of it, is measured
-    again here). What every walk measures before it takes a frame (its edge's lag search,
-    its first two frames' searches and shares of the edge's period) is measured for all
-    walks at once first (`_walk_measures`): a frame's measure is a few dozen numpy calls
-    on a few dozen peaks, and most walks take no frame.
+    first frame, else the lag searched for), or together with the next frame but one is
+    (`_two_frames`: a patch's weak slips, too few in one frame), or is the first of a gap
+    of one frame that is not (a speed step, a few missed slips). A frame needs
+    ``periodicity_min_events`` // 2 gated peaks; it may hold any number of seeds (those
+    above the periodicity gate: a frame where they showed no period for `_frame_period`,
+    a multiple of it, is measured again here). What every walk measures before it takes a
+    frame (its edge's lag search, its first two frames' searches and shares of the edge's
+    period) is measured for all walks at once first
+    (`_walk_measures`): a frame's measure is a few dozen numpy calls on a few dozen peaks,
+    and most walks take no frame.
 
     Only from a burst: the background's gated peaks (4 sds) share some lag by chance, and
     a stretch started anywhere makes false trains of them (branch issue-13q: a false
@@ -1920,6 +1922,10 @@ def _anchored_stretches(gated_s: np.ndarray, rules: PeriodRules,
                  if enough[n] else np.nan)
             if not frames and enough[n] and not p > 0 and prev > 0:  # the edge's period ends
                 p = _gated_period(gated_s[i:j], np.nan, rules, measured=measure(i, j))
+            two = None if p > 0 else _two_frame_bounds(gated_s, starts, n, step, overlap, win)
+            if two is not None and not {n + step, n + 2 * step} & taken:
+                # few peaks in the frame: measured with the next one but one
+                p = _two_frames(gated_s[two[0]:two[1]], prev if frames else np.nan, rules)
             if p > 0:
                 frames.append((float(starts[n]), float(starts[n] + win), p))
                 taken.add(n)
@@ -1934,6 +1940,61 @@ def _anchored_stretches(gated_s: np.ndarray, rules: PeriodRules,
             continue
         out.append(frames[::step])
     return out
+
+
+def _two_frame_bounds(gated_s: np.ndarray, starts: np.ndarray, n: int, step: int,
+                      overlap: np.ndarray, win: float) -> tuple[int, int] | None:
+    """The gated peaks (times `gated_s`, sorted) of a walk's frame `n` and the next frame
+    but one (`step` on: twice a frame's span), as bounds into `gated_s`; None where that
+    frame is beyond the stream or it or the one between overlaps an anchor (`overlap`)."""
+    far = n + 2 * step
+    if not 0 <= far < starts.size or overlap[n + step] or overlap[far]:
+        return None
+    a = float(min(starts[n], starts[far]))
+    i, j = np.searchsorted(gated_s, [a, a + 2 * win])
+    return int(i), int(j)
+
+
+def _two_frames(t: np.ndarray, prev: float, rules: PeriodRules) -> float:
+    """The period of two frames' gated peaks (times `t`, `_two_frame_bounds`) where one
+    frame of a walk shows none, NaN where they are not periodic beyond chance.
+
+    A friction patch's slips score 4-5.5 noise sds, and one frame of them holds 12-19
+    gated peaks among the background's: too few for its share to be beyond chance. Where
+    the period steps at a burst's edge (9002 of the drift-patchy case at 98.59 s: 31 ->
+    16.5 ms) the first frame's lag search fails its corrected chance, and inside a patch a
+    frame's share of the period falls below ``periodicity_min_fraction`` (0.42-0.64 in
+    9002's at 103.2-103.8 s); two frames at once show the train.
+
+    With no period before (`prev` NaN) the lag is searched as in one frame
+    (`_gated_period`), in a dense train only: at least twice ``periodicity_min_events``
+    peaks (the hum's candidates before a knee starts chain at 40 ms, 12 in two frames:
+    eval_detect's 20 kHz, 20 dB session 6 at 36.84 s); a lag shared nearly as much at half
+    of it is taken at half (`OCTAVE_SLACK`: a train with random misses shows the same share
+    at 2 P as at P, and the shortest lag shared by ``periodicity_min_fraction`` may be 2 P:
+    9005 at 78.2 s, 17.75 ms 0.62, 9.4 ms 0.59).
+    With the walk's period (at least ``periodicity_min_events`` peaks) its share, or that
+    of twice it, must be beyond chance (two lags tried) with no share asked for: where
+    every other slip leaves no gated peak the share at P drops and the one at 2 P does
+    not (9002 at 107.53 s: 0.44 and 0.67)."""
+    span = 2 * rules.periodicity_window_s
+    if t.size < (1 if prev > 0 else 2) * rules.periodicity_min_events:
+        return float("nan")
+    if prev > 0:
+        for k in (1, 2):
+            lag, share = _share_at(t, k * prev, rules)
+            if _beyond_chance(t, lag, share, rules, n_lags=2.0, span_s=span):
+                return lag / k
+        return float("nan")
+    period = _gated_period(t, prev, rules, span_s=span)
+    if not period > 0:
+        return period
+    share = _share_at(t, period, rules)[1]
+    half, at_half = _share_at(t, period / 2, rules)
+    if (half >= rules.min_period_s and at_half >= share - OCTAVE_SLACK
+            and _beyond_chance(t, half, at_half, rules, span_s=span)):
+        return half
+    return period
 
 
 def _edge_frame(gated_s: np.ndarray, edge: float, step: int, win: float) -> tuple[int, int]:
@@ -1954,7 +2015,9 @@ def _walk_measures(gated_s: np.ndarray, walks: list[tuple[int, int, float]],
     shows a period, those frames' share of it (`_share_at`, `_shares_at`) by ``(i, j,
     period)``. A walk that goes on from a frame it took carries that frame's period (not
     measured here); one that `_anchored_stretches` skips (its first frame taken by a walk
-    before) leaves its measures unread."""
+    before) leaves its measures unread. (`_two_frames`' searches are not: made for every
+    walk here they cost 6 ms on bench_detect's 60 s matched signal, made where a walk
+    reaches them 2.6 ms, 30 searches.)"""
     searches: dict[tuple[int, int], None] = {}
     firsts: list[tuple[tuple[int, int], list[tuple[int, int]]]] = []
     for n0, step, edge in walks:
@@ -1979,7 +2042,8 @@ def _walk_measures(gated_s: np.ndarray, walks: list[tuple[int, int, float]],
 
 
 def _gated_period(t: np.ndarray, prev: float, rules: PeriodRules, *,
-                  measured: tuple[float, float] | None = None) -> float:
+                  measured: tuple[float, float] | None = None,
+                  span_s: float | None = None) -> float:
     """The period of one frame of gated peaks (times `t`), NaN where it is not periodic
     beyond chance: with no period before (`prev` NaN), the shortest lag that
     ``periodicity_min_fraction`` of them share (`_gated_frame_period`), its chance
@@ -1993,7 +2057,8 @@ def _gated_period(t: np.ndarray, prev: float, rules: PeriodRules, *,
         period, share = _share_at(t, prev, rules) if measured is None else measured
         n_lags = 1.0
     if share < rules.periodicity_min_fraction or not _beyond_chance(t, period, share, rules,
-                                                                    n_lags=n_lags):
+                                                                    n_lags=n_lags,
+                                                                    span_s=span_s):
         return float("nan")
     return period
 
@@ -2006,7 +2071,7 @@ def _share_at(t: np.ndarray, lag: float, rules: PeriodRules) -> tuple[float, flo
 
 
 def _beyond_chance(t: np.ndarray, period: float, share: float, rules: PeriodRules, *,
-                   n_lags: float | None = None) -> bool:
+                   n_lags: float | None = None, span_s: float | None = None) -> bool:
     """Whether a frame's share of peaks (times `t`) with a successor one `period` later (of
     those that could show one) is beyond what peaks at random give: a Poisson train at the
     frame's rate has a peak within the tolerance of a lag with p0 = 1 - exp(-2 tol rate);
@@ -2018,9 +2083,10 @@ def _beyond_chance(t: np.ndarray, period: float, share: float, rules: PeriodRule
     win = rules.periodicity_window_s
     tol = min(rules.slot_tolerance_s, rules.period_tolerance * period)
     m = int(np.count_nonzero(t <= t[-1] - period + tol))
+    span = win if span_s is None else span_s
     if m == 0:
         return False
-    p0 = -np.expm1(-2 * tol * t.size / win)
+    p0 = -np.expm1(-2 * tol * t.size / span)
     if n_lags is None:
         n_lags = max((win / 2 - rules.min_period_s) / (2 * tol), 1.0)
     return float(binom.sf(round(share * m) - 1, m, p0)) * n_lags <= PERIODICITY_CHANCE
