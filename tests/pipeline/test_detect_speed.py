@@ -615,7 +615,9 @@ def _gated_period_plain(t, prev, rules):
 
 
 def _anchored_stretches_plain(gated_s, rules, anchors):
-    """`periodic._anchored_stretches` as it was (each lag search where the walk needs it)."""
+    """`periodic._anchored_stretches` as it was (each lag search where the walk needs it),
+    with the two frames' measure where one frame shows no period (`periodic._two_frames`
+    itself: its searches are made where a walk reaches them, in both)."""
     win = rules.periodicity_window_s
     hop = win / 2
     if gated_s.size < rules.periodicity_min_events or not anchors:
@@ -644,6 +646,12 @@ def _anchored_stretches_plain(gated_s, rules, anchors):
                 p = _gated_period_plain(gated_s[i:j], prev, rules) if enough[n] else np.nan
                 if not frames and enough[n] and not p > 0 and prev > 0:
                     p = _gated_period_plain(gated_s[i:j], np.nan, rules)
+                far = n + 2 * step
+                if (not p > 0 and 0 <= far < starts.size and not overlap[n + step]
+                        and not overlap[far] and not {n + step, far} & taken):
+                    a = min(starts[n], starts[far])
+                    i, j = np.searchsorted(gated_s, [a, a + 2 * win])
+                    p = periodic._two_frames(gated_s[i:j], prev if frames else np.nan, rules)
                 if p > 0:
                     frames.append((float(starts[n]), float(starts[n] + win), p))
                     taken.add(n)
@@ -665,14 +673,28 @@ def test_anchored_stretches_with_the_searches_made_at_once_equal_what_they_repla
         seed, monkeypatch):
     """`_anchored_stretches` (every lag search its walks may make made at once,
     and the first frames' shares of the edge's period, `_walk_measures`) equals its old
-    form, which searched where the walk got to, and searches nothing more on the way:
-    streams of gated peaks with trains, anchors on them ending inside a train or beyond
-    it, nested, sharing an edge, at the stream's ends; the walks take frames in some."""
+    form, which searched where the walk got to, and searches nothing more on the way but
+    the two frames' (`_two_frames`, made where a walk reaches one: made in advance for
+    every walk they cost more than they save): streams of gated peaks with trains, anchors
+    on them ending inside a train or beyond it, nested, sharing an edge, at the stream's
+    ends; the walks take frames in some."""
+    inside = []
+    search, two_frames = periodic._gated_frame_period, periodic._two_frames
 
     def not_made(*args, **kwargs):
-        raise AssertionError("a lag search not made in advance")
+        if not inside:
+            raise AssertionError("a lag search not made in advance")
+        return search(*args, **kwargs)
+
+    def in_two_frames(*args, **kwargs):
+        inside.append(True)
+        try:
+            return two_frames(*args, **kwargs)
+        finally:
+            inside.pop()
 
     monkeypatch.setattr(periodic, "_gated_frame_period", not_made)
+    monkeypatch.setattr(periodic, "_two_frames", in_two_frames)
     rng = np.random.default_rng(seed)
     base = _period_rules(_resolve(["envelope", "matched"][seed % 2], {}))
     walked = 0
