@@ -1865,9 +1865,8 @@ def _anchored_stretches(gated_s: np.ndarray, rules: PeriodRules,
     above the periodicity gate: a frame where they showed no period for `_frame_period`,
     a multiple of it, is measured again here). What every walk measures before it takes a
     frame (its edge's lag search, its first two frames' searches and shares of the edge's
-    period) is measured for all walks at once first
-    (`_walk_measures`): a frame's measure is a few dozen numpy calls on a few dozen peaks,
-    and most walks take no frame.
+    period) is measured for all walks at once first (`_walk_measures`): a frame's measure
+    is a few dozen numpy calls on a few dozen peaks, and most walks take no frame.
 
     Only from a burst: the background's gated peaks (4 sds) share some lag by chance, and
     a stretch started anywhere makes false trains of them (branch issue-13q: a false
@@ -1973,6 +1972,7 @@ def _two_frames(t: np.ndarray, prev: float, rules: PeriodRules) -> float:
     of it is taken at half (`OCTAVE_SLACK`: a train with random misses shows the same share
     at 2 P as at P, and the shortest lag shared by ``periodicity_min_fraction`` may be 2 P:
     9005 at 78.2 s, 17.75 ms 0.62, 9.4 ms 0.59).
+
     With the walk's period (at least ``periodicity_min_events`` peaks) its share, or that
     of twice it, must be beyond chance (two lags tried) with no share asked for: where
     every other slip leaves no gated peak the share at P drops and the one at 2 P does
@@ -2049,7 +2049,8 @@ def _gated_period(t: np.ndarray, prev: float, rules: PeriodRules, *,
     ``periodicity_min_fraction`` of them share (`_gated_frame_period`), its chance
     corrected for the lags tried; else the share of the period before (refined to the
     median of the lags that hit it, `_share_at`), with no lag searched. `measured`: that
-    (period, share) of the frame, where already made."""
+    (period, share) of the frame, where already made; `span_s`: the seconds its peaks were
+    taken over (`_beyond_chance`; two frames' in `_two_frames`)."""
     if not prev > 0:
         period, share = _gated_frame_period(t, rules) if measured is None else measured
         n_lags = None
@@ -2077,7 +2078,8 @@ def _beyond_chance(t: np.ndarray, period: float, share: float, rules: PeriodRule
     frame's rate has a peak within the tolerance of a lag with p0 = 1 - exp(-2 tol rate);
     the share's binomial tail, times the number of lag windows `_frame_period` chose from,
     must be below `PERIODICITY_CHANCE` (dense gated peaks share some lag by chance);
-    `n_lags` given: that many lags tried instead."""
+    `n_lags` given: that many lags tried instead. The rate is that of the peaks over
+    `span_s` (one frame, ``periodicity_window_s``, where not given)."""
     if not np.isfinite(period):
         return False
     win = rules.periodicity_window_s
