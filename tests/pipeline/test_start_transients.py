@@ -181,3 +181,29 @@ def test_no_chirp_with_strong_peaks_between_its_slips(extra_ms):
     clean = _chirps_of(np.concatenate((bg_t, slips)),
                        np.concatenate((bg_s, [5.8, 7.1, 6.4, 5.8, 3.0, 7.5])))
     assert len(clean) == 1
+
+
+def test_a_lone_click_before_a_weak_transient_does_not_hide_it(transients):
+    """A lone strong transient (a copy of the first slip's waveform at twice its size: an
+    event, no burst) 0.15 s before each weak transient. A start transient starts from
+    rest, but a lone event is no stick-slip, so the quiet rule asks for no burst there
+    (`_chirp.busy_times`): each transient is counted within max(3, 5 %) as without it.
+    With events in the quiet rule, 0, 3 and 11 of 16 (main of 34534a9; drift-patchy 5000
+    at 34.65 s, a 12-slip transient behind two lone events, counted 4)."""
+    x, slips, noise = transients
+    signal = x.copy()
+    first = slips[slips > STARTS_S[0]][0]
+    i0 = round((first - 0.0005) * FS)
+    slip = signal[i0:i0 + round(0.006 * FS)].copy()
+    for t0 in STARTS_S:
+        j = round((slips[slips > t0][0] - 0.15 - 0.0005) * FS)
+        signal[j:j + slip.size] += 2 * slip
+    ev = _detect(signal + NOISE_SCALE * noise)
+    lone = ev.times_s[~ev.in_burst]
+    found = ev.times_s[ev.in_burst]
+    for t0 in STARTS_S:
+        true = slips[(slips > t0) & (slips < t0 + 0.6)]
+        click = true[0] - 0.15
+        assert np.any(np.abs(lone - click) < 0.002), (t0, "the click is no event")
+        n = np.count_nonzero((found > t0) & (found < t0 + 0.6))
+        assert abs(n - true.size) <= 3, (t0, n, true.size)

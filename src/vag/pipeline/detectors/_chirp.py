@@ -28,7 +28,10 @@ is kept when
 - between its slips there are no more such candidates than that rate gives
   (`MAX_CROWDING`): the knee sticks silently between two slips, so a chirp taken from
   every second or third slip of a denser train is none;
-- and no burst or event lies in the `MIN_QUIET_S` before it (`chirp_slips_outside`).
+- and no burst lies in the `MIN_QUIET_S` before it (`chirp_slips_outside`). A lone event
+  there does not count: a click or a lone break-away is no stick-slip (5000 of the
+  drift-patchy case at 34.65 s: a 12-slip transient scoring 11-17 noise sds, two lone
+  events 0.12 and 0.23 s before it; 4 of its slips were counted).
 
 It then adds the slips that no burst has: before, between and after the bursts it meets.
 """
@@ -70,7 +73,7 @@ FIT_SLIPS = 5
 #: up to this guard before its first slip, s.
 QUIET_WINDOW_S = 1.0
 QUIET_GUARD_S = 0.004
-#: At least this much of it, s; and no burst or event may lie in it but for the last
+#: At least this much of it, s; and no burst may lie in it but for the last
 #: `MISSED_LEAD_S` (two slow first gaps).
 MIN_QUIET_S = 0.25
 MISSED_LEAD_S = 0.05
@@ -334,10 +337,10 @@ def _seed_starts(pt: np.ndarray, seeds: np.ndarray, t0: float, min_period_s: flo
         yield int(seeds[n]), quiet[n], (int(a[n]), int(b[n])), triples
 
 
-def busy_times(bursts: list[list[tuple[float, int]]], events_s: np.ndarray) -> np.ndarray:
-    """The slips of `bursts` and the events, sorted, s: where a start transient cannot be
-    (it starts from rest)."""
-    return np.sort(np.concatenate((*map(slip_times, bursts), events_s)))
+def busy_times(bursts: list[list[tuple[float, int]]]) -> np.ndarray:
+    """The slips of `bursts`, sorted, s: where a start transient cannot be (it starts from
+    rest)."""
+    return np.sort(np.concatenate([np.zeros(0), *map(slip_times, bursts)]))
 
 
 def chirp_slips_outside(chirps: list[list[tuple[float, int]]],
@@ -347,14 +350,14 @@ def chirp_slips_outside(chirps: list[list[tuple[float, int]]],
     earlier chirps it meets. A slip is added when no burst or earlier chirp has it: not its
     candidate and no slip within half the chirp's gap there. So a chirp adds the slips
     before, between and after the bursts it meets and fills their gaps; inside them their
-    own rules count. `busy_s`: `busy_times` of the bursts and the events."""
+    own rules count. `busy_s`: `busy_times` of the bursts."""
     taken = {c for m in bursts for _, c in m if c >= 0}  # (the slips' own ints, no copies)
     had = [t for m in bursts for t, _ in m]  # (the slips' own floats: no copies of them)
     out: list[list[tuple[float, int]]] = []
     for chirp in chirps:
         t = np.array([m[0] for m in chirp])
         gaps = np.diff(t)
-        # a start transient starts from rest: no burst or event (`busy_s`, `busy_times`)
+        # a start transient starts from rest: no burst (`busy_s`, `busy_times`)
         # just before it (but for the `MISSED_LEAD_S` before it: slips the chirp missed)
         a, b = np.searchsorted(busy_s, [t[0] - MIN_QUIET_S, t[0] - MISSED_LEAD_S])
         if b > a:

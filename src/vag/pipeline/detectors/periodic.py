@@ -428,7 +428,7 @@ def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
                             memo=memo)
     memo.clear()  # (what it holds is garbage from here on: not at the peak of _assemble)
     # start transients (the period shrinking as the knee speeds up): their slips around
-    busy = busy_times(bursts, times[strong])  # where no start transient can begin
+    busy = busy_times(bursts)  # where no start transient can begin
     chirps = chirp_slips_outside(chirp_trains(
         times, scores, gate=rules.gate, min_period_s=rules.min_period_s,
         slot_s=rules.slot_tolerance_s, slot_fraction=rules.period_tolerance,
