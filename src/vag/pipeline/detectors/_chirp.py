@@ -31,7 +31,7 @@ is kept when
 - and no burst lies in the `MIN_QUIET_S` before it (`chirp_slips_outside`). A lone event
   there does not count: a click or a lone break-away is no stick-slip (5000 of the
   drift-patchy case at 34.65 s: a 12-slip transient scoring 11-17 noise sds, two lone
-  events 0.12 and 0.23 s before it; 4 of its slips were counted).
+  events 0.12 and 0.23 s before it: with events in the rule, 4 of its slips counted).
 
 It then adds the slips that no burst has: before, between and after the bursts it meets.
 """
