@@ -315,14 +315,17 @@ def _fill(t0: float, t1: float, k: int, times: np.ndarray, weak: np.ndarray,
 
 def _extend(start: float, period: float, direction: int, limit: float, times: np.ndarray,
             weak: np.ndarray, scores: np.ndarray, rules: PeriodRules, floor: float = -np.inf,
-            ) -> list[tuple[float, int]]:
+            *, to_limit: bool = False) -> list[tuple[float, int]]:
     """Slips beyond a burst's end (`direction` +1) or start (-1), up to `limit`, scoring
-    above `floor`."""
+    above `floor`: slot by slot at `period`, each slot's best gated candidate taken (the
+    grid re-phased on it) or the slot inferred, until ``max_edge_missed_slips`` + 1 slots
+    in a row are empty (the inferred ones after the last found slip are not kept).
+    `to_limit`: every slot up to `limit`, found or inferred (`_one_sided`)."""
     out: list[tuple[float, int]] = []
     pending: list[tuple[float, int]] = []
     prev, misses = start, 0
     window = min(rules.slot_tolerance_s, rules.period_tolerance * period)
-    while misses <= rules.max_edge_missed:
+    while to_limit or misses <= rules.max_edge_missed:
         expected = prev + direction * period
         if (expected - limit) * direction >= 0:
             break
@@ -333,7 +336,7 @@ def _extend(start: float, period: float, direction: int, limit: float, times: np
         else:
             pending.append((expected, -1))
             misses, prev = misses + 1, expected
-    return out
+    return out + pending if to_limit else out
 
 
 def track_bursts(times_s: np.ndarray, scores: np.ndarray, strong: np.ndarray,
@@ -1921,9 +1924,9 @@ def _anchored_stretches(gated_s: np.ndarray, rules: PeriodRules,
                  if enough[n] else np.nan)
             if not frames and enough[n] and not p > 0 and prev > 0:  # the edge's period ends
                 p = _gated_period(gated_s[i:j], np.nan, rules, measured=measure(i, j))
-            two = None if p > 0 else _two_frame_bounds(gated_s, starts, n, step, overlap, win)
-            if two is not None and not {n + step, n + 2 * step} & taken:
-                # few peaks in the frame: measured with the next one but one
+            two = None if p > 0 else _two_frame_bounds(gated_s, starts, n, step, overlap,
+                                                        taken, win)
+            if two is not None:  # few peaks in the frame: measured with the next one but one
                 p = _two_frames(gated_s[two[0]:two[1]], prev if frames else np.nan, rules)
             if p > 0:
                 frames.append((float(starts[n]), float(starts[n] + win), p))
@@ -1942,12 +1945,14 @@ def _anchored_stretches(gated_s: np.ndarray, rules: PeriodRules,
 
 
 def _two_frame_bounds(gated_s: np.ndarray, starts: np.ndarray, n: int, step: int,
-                      overlap: np.ndarray, win: float) -> tuple[int, int] | None:
+                      overlap: np.ndarray, taken: set[int], win: float,
+                      ) -> tuple[int, int] | None:
     """The gated peaks (times `gated_s`, sorted) of a walk's frame `n` and the next frame
     but one (`step` on: twice a frame's span), as bounds into `gated_s`; None where that
-    frame is beyond the stream or it or the one between overlaps an anchor (`overlap`)."""
+    frame is beyond the stream or it or the one between is not free (overlaps an anchor,
+    `overlap`, or was taken by a walk, `taken`)."""
     far = n + 2 * step
-    if not 0 <= far < starts.size or overlap[n + step] or overlap[far]:
+    if not 0 <= far < starts.size or any(overlap[m] or m in taken for m in (n + step, far)):
         return None
     a = float(min(starts[n], starts[far]))
     i, j = np.searchsorted(gated_s, [a, a + 2 * win])
@@ -2268,19 +2273,10 @@ def _one_sided(before: list[tuple[float, int]], after: list[tuple[float, int]],
         if not period > 0:
             continue
         tol = min(rules.slot_tolerance_s, rules.period_tolerance * period)
-        prev = t1 if direction < 0 else t0
-        slots: list[tuple[float, int]] = []
-        while True:
-            expected = prev + direction * period
-            if (expected - t0 < 0.5 * period) or (t1 - expected < 0.5 * period):
-                break
-            c = _best_in_slot(expected, tol, times, weak, scores)
-            if c >= 0:
-                slots.append((float(times[c]), c))
-                prev = float(times[c])
-            else:
-                slots.append((expected, -1))
-                prev = expected
+        # half a period short of the other burst's edge
+        start, limit = (t1, t0 + 0.5 * period) if direction < 0 else (t0, t1 - 0.5 * period)
+        slots = _extend(start, period, direction, limit, times, weak, scores, rules,
+                        to_limit=True)
         hits = sum(1 for _, c in slots if c >= 0)
         if hits < max(rules.min_events, rules.min_found_fraction * len(slots)):
             continue
